@@ -1,0 +1,7 @@
+//! ODT, the online distance tracker: how far each cylinder of a robot is from the occupied voxels
+//! of an occupancy map. The core (`robot`, and later `map` and `distance`) knows nothing of ROS;
+//! the node, the command line and the benchmarks all call it.
+
+pub mod config;
+pub mod mesh;
+pub mod robot;

@@ -1,0 +1,253 @@
+//! What the robot is and where its cylinders are: the kinematic tree, the cylinders fixed to its
+//! links, and their world poses from joint positions.
+
+mod cylinder;
+mod description;
+mod enclosing;
+mod error;
+mod kinematics;
+mod packages;
+mod urdf;
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Isometry3;
+
+pub use cylinder::Cylinder;
+pub use description::RobotDescription;
+pub use enclosing::{enclosing_points, enclosing_primitive, EnclosingCylinder};
+pub use error::RobotError;
+pub use kinematics::{
+    JointDefinition, JointKind, JointLimits, JointPositions, JointValueError, JointWarning,
+    KinematicTree, Mimic, TreeError,
+};
+pub use packages::PackageMap;
+pub use urdf::{CollisionElement, CollisionGeometry, PrimitiveShape, UrdfRobot};
+
+/// The robot part of ODT's configuration, validated.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotConfig {
+    /// The URDF: kinematics, and the collision geometry when no description is given.
+    pub urdf: PathBuf,
+    /// The XML robot description with the cylinders; `None` derives them from the URDF.
+    pub description: Option<PathBuf>,
+    pub packages: PackageMap,
+    /// Added to the radius and both ends of cylinders derived from meshes, m.
+    pub mesh_padding: f64,
+    /// The name of the fixed frame of the cell, the frame of every output.
+    pub world_frame: String,
+    /// The robot's root link in the world frame.
+    pub world_from_root: Isometry3<f64>,
+}
+
+/// A robot ready to be placed: its tree, its cylinders bound to links, and where its root stands.
+#[derive(Clone, Debug)]
+pub struct RobotModel {
+    pub brand: String,
+    pub model: String,
+    pub world_frame: String,
+    pub world_from_root: Isometry3<f64>,
+    tree: KinematicTree,
+    cylinders: Vec<Cylinder>,
+    cylinder_link: Vec<usize>,
+}
+
+/// World poses of every link and cylinder for one set of joint positions; `None` where a joint
+/// the pose depends on is unknown.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Placement {
+    pub world_from_link: Vec<Option<Isometry3<f64>>>,
+    pub world_from_cylinder: Vec<Option<Isometry3<f64>>>,
+}
+
+impl RobotModel {
+    /// Reads the URDF and the description (or derives the cylinders) and binds them.
+    pub fn load(config: &RobotConfig) -> Result<Self, RobotError> {
+        let urdf = UrdfRobot::read(&config.urdf)?;
+        let description = match &config.description {
+            Some(path) => RobotDescription::read(path)?,
+            None => derive_description(&urdf, &config.packages, config.mesh_padding)?,
+        };
+        Self::new(
+            urdf,
+            description,
+            config.description.as_deref(),
+            config.world_frame.clone(),
+            config.world_from_root,
+        )
+    }
+
+    /// Binds a description's cylinders to the URDF's links. `description_path` names the
+    /// description in errors.
+    pub fn new(
+        urdf: UrdfRobot,
+        description: RobotDescription,
+        description_path: Option<&Path>,
+        world_frame: String,
+        world_from_root: Isometry3<f64>,
+    ) -> Result<Self, RobotError> {
+        let path = description::description_path(description_path);
+        if description.root_frame != urdf.tree.root_link() {
+            return Err(RobotError::RootFrameMismatch {
+                path,
+                root_frame: description.root_frame,
+                urdf_root: urdf.tree.root_link().to_string(),
+                urdf: urdf.path,
+            });
+        }
+        let cylinder_link = description
+            .cylinders
+            .iter()
+            .map(|c| {
+                urdf.tree
+                    .link_index(&c.link)
+                    .ok_or_else(|| RobotError::UnknownCylinderLink {
+                        path: path.clone(),
+                        cylinder: c.name.clone(),
+                        link: c.link.clone(),
+                        urdf: urdf.path.clone(),
+                    })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            brand: description.brand,
+            model: description.model,
+            world_frame,
+            world_from_root,
+            tree: urdf.tree,
+            cylinders: description.cylinders,
+            cylinder_link,
+        })
+    }
+
+    pub fn tree(&self) -> &KinematicTree {
+        &self.tree
+    }
+
+    /// The cylinders in description order, the order of every output.
+    pub fn cylinders(&self) -> &[Cylinder] {
+        &self.cylinders
+    }
+
+    /// The independent joints a cylinder's pose needs.
+    pub fn joints_moving_cylinder(&self, cylinder: usize) -> impl Iterator<Item = &str> + '_ {
+        self.tree.joints_moving_link(self.cylinder_link[cylinder])
+    }
+
+    /// All joints unknown.
+    pub fn unknown_positions(&self) -> JointPositions {
+        JointPositions::unknown(&self.tree)
+    }
+
+    /// Sets joint positions by name, in any order and any subset, as a JointState carries them.
+    pub fn set_positions<'a>(
+        &self,
+        positions: &mut JointPositions,
+        named: impl IntoIterator<Item = (&'a str, f64)>,
+    ) -> Result<Vec<JointWarning>, JointValueError> {
+        let mut warnings = Vec::new();
+        for (name, value) in named {
+            warnings.extend(positions.set(&self.tree, name, value)?);
+        }
+        Ok(warnings)
+    }
+
+    /// Places every link and cylinder in the world frame, reusing `placement`'s buffers.
+    pub fn place_into(&self, positions: &JointPositions, placement: &mut Placement) {
+        self.tree
+            .link_poses_into(&self.world_from_root, positions, &mut placement.world_from_link);
+        placement.world_from_cylinder.clear();
+        placement.world_from_cylinder.extend(
+            self.cylinders
+                .iter()
+                .zip(&self.cylinder_link)
+                .map(|(c, &link)| placement.world_from_link[link].map(|w| w * c.link_from_cylinder)),
+        );
+    }
+
+    /// [`Self::place_into`] into new buffers.
+    pub fn place(&self, positions: &JointPositions) -> Placement {
+        let mut placement = Placement::default();
+        self.place_into(positions, &mut placement);
+        placement
+    }
+}
+
+/// One conservative cylinder per URDF collision element, in link and element order: primitives
+/// by their exact enclosing cylinder, meshes along their principal axis grown by `mesh_padding`.
+pub fn derive_description(
+    urdf: &UrdfRobot,
+    packages: &PackageMap,
+    mesh_padding: f64,
+) -> Result<RobotDescription, RobotError> {
+    let base_dir = urdf.path.parent().unwrap_or(Path::new("."));
+    let mut per_link: HashMap<&str, usize> = HashMap::new();
+    for collision in &urdf.collisions {
+        *per_link.entry(collision.link.as_str()).or_default() += 1;
+    }
+    let mut seen_in_link: HashMap<&str, usize> = HashMap::new();
+    let mut names = std::collections::HashSet::new();
+    let mut cylinders = Vec::with_capacity(urdf.collisions.len());
+    for collision in &urdf.collisions {
+        let index_in_link = seen_in_link.entry(collision.link.as_str()).or_default();
+        let enclosing = match &collision.geometry {
+            CollisionGeometry::Mesh { uri, scale } => {
+                let mesh_error = |message: String| RobotError::MeshUri {
+                    urdf: urdf.path.clone(),
+                    link: collision.link.clone(),
+                    uri: uri.clone(),
+                    message,
+                };
+                let path = packages.resolve(uri, base_dir).map_err(mesh_error)?;
+                let vertices = crate::mesh::read_vertices(&path).map_err(|e| RobotError::Mesh {
+                    urdf: urdf.path.clone(),
+                    link: collision.link.clone(),
+                    path: path.clone(),
+                    message: e.message,
+                })?;
+                let scaled: Vec<_> = vertices
+                    .iter()
+                    .map(|v| v.coords.component_mul(scale).into())
+                    .collect();
+                enclosing_points(&scaled, mesh_padding).ok_or_else(|| {
+                    mesh_error("the mesh has no vertices".into())
+                })?
+            }
+            CollisionGeometry::Primitive(shape) => enclosing_primitive(shape),
+        };
+        let base = match (&collision.name, per_link[collision.link.as_str()]) {
+            (Some(name), _) if !name.is_empty() => name.clone(),
+            (_, 1) => collision.link.clone(),
+            _ => format!("{}_{}", collision.link, index_in_link),
+        };
+        *index_in_link += 1;
+        let mut name = base.clone();
+        let mut suffix = 1;
+        while !names.insert(name.clone()) {
+            name = format!("{base}_{suffix}");
+            suffix += 1;
+        }
+        cylinders.push(Cylinder {
+            id: cylinders.len() as u32,
+            name,
+            link: collision.link.clone(),
+            radius: enclosing.radius,
+            half_height: enclosing.half_height,
+            link_from_cylinder: collision.link_from_geometry * enclosing.geometry_from_cylinder,
+        });
+    }
+    if cylinders.is_empty() {
+        return Err(RobotError::Urdf {
+            path: urdf.path.clone(),
+            message: "no link has a <collision> element to derive cylinders from".into(),
+        });
+    }
+    Ok(RobotDescription {
+        brand: String::new(),
+        model: urdf.name.clone(),
+        root_frame: urdf.tree.root_link().to_string(),
+        cylinders,
+    })
+}
+

@@ -1,0 +1,221 @@
+//! The URDF adapter: builds the kinematic tree and lists the collision geometry (urdf-rs).
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Rotation3, Translation3, Unit, UnitQuaternion, Vector3};
+
+use super::kinematics::{JointDefinition, JointKind, JointLimits, KinematicTree, Mimic};
+use super::RobotError;
+
+/// A primitive collision shape, in the URDF's terms (m).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PrimitiveShape {
+    Box { size: Vector3<f64> },
+    /// Axis along the local z.
+    Cylinder { radius: f64, length: f64 },
+    /// A cylinder of `length` along z with half-spheres on both ends.
+    Capsule { radius: f64, length: f64 },
+    Sphere { radius: f64 },
+}
+
+/// A collision shape of a link.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CollisionGeometry {
+    Primitive(PrimitiveShape),
+    /// A mesh file by URI, scaled per axis.
+    Mesh { uri: String, scale: Vector3<f64> },
+}
+
+/// One `<collision>` element of a link.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CollisionElement {
+    pub link: String,
+    pub name: Option<String>,
+    /// The geometry frame in the link frame (the `<origin>`).
+    pub link_from_geometry: Isometry3<f64>,
+    pub geometry: CollisionGeometry,
+}
+
+/// What ODT takes from a URDF file.
+#[derive(Clone, Debug)]
+pub struct UrdfRobot {
+    pub path: PathBuf,
+    pub name: String,
+    pub tree: KinematicTree,
+    pub collisions: Vec<CollisionElement>,
+}
+
+impl UrdfRobot {
+    /// Reads a URDF and checks that its joints form one tree ODT can move.
+    pub fn read(path: &Path) -> Result<Self, RobotError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses URDF text; `path` names the source in errors and anchors relative mesh paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, RobotError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| RobotError::Urdf {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let element_error = |element: String, message: String| RobotError::UrdfElement {
+            path: path.to_path_buf(),
+            element,
+            message,
+        };
+
+        let mut joints = Vec::with_capacity(robot.joints.len());
+        for joint in &robot.joints {
+            let element = format!("joint '{}'", joint.name);
+            let kind = match joint.joint_type {
+                urdf_rs::JointType::Fixed => JointKind::Fixed,
+                urdf_rs::JointType::Revolute => JointKind::Revolute,
+                urdf_rs::JointType::Continuous => JointKind::Continuous,
+                urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+                ref other => {
+                    return Err(element_error(
+                        element,
+                        format!("joint type {other:?} is not supported (fixed, revolute, continuous and prismatic are)"),
+                    ))
+                }
+            };
+            let parent_from_joint = pose(&joint.origin)
+                .map_err(|field| element_error(element.clone(), format!("origin {field}")))?;
+            let axis = Vector3::from(joint.axis.xyz.0);
+            if !axis.iter().all(|c| c.is_finite()) || axis.norm() < 1e-12 {
+                return Err(element_error(
+                    element,
+                    format!("axis xyz {:?} is not a finite non-zero vector", joint.axis.xyz.0),
+                ));
+            }
+            let limits = match kind {
+                JointKind::Revolute | JointKind::Prismatic => {
+                    let (lower, upper) = (joint.limit.lower, joint.limit.upper);
+                    if !(lower.is_finite() && upper.is_finite() && lower <= upper) {
+                        return Err(element_error(
+                            element,
+                            format!("limit lower {lower} upper {upper} is not a finite range"),
+                        ));
+                    }
+                    Some(JointLimits { lower, upper })
+                }
+                JointKind::Fixed | JointKind::Continuous => None,
+            };
+            let mimic = match &joint.mimic {
+                Some(m) => {
+                    let multiplier = m.multiplier.unwrap_or(1.0);
+                    let offset = m.offset.unwrap_or(0.0);
+                    if !(multiplier.is_finite() && offset.is_finite()) {
+                        return Err(element_error(
+                            element,
+                            "mimic multiplier and offset must be finite".into(),
+                        ));
+                    }
+                    Some(Mimic {
+                        leader: m.joint.clone(),
+                        multiplier,
+                        offset,
+                    })
+                }
+                None => None,
+            };
+            joints.push(JointDefinition {
+                name: joint.name.clone(),
+                kind,
+                parent_link: joint.parent.link.clone(),
+                child_link: joint.child.link.clone(),
+                parent_from_joint,
+                axis: Unit::new_normalize(axis),
+                limits,
+                mimic,
+            });
+        }
+
+        let mut collisions = Vec::new();
+        for link in &robot.links {
+            for (k, collision) in link.collision.iter().enumerate() {
+                let element = format!("link '{}' collision {k}", link.name);
+                let link_from_geometry = pose(&collision.origin)
+                    .map_err(|field| element_error(element.clone(), format!("origin {field}")))?;
+                let positive = |what: &str, v: f64| {
+                    if v.is_finite() && v > 0.0 {
+                        Ok(v)
+                    } else {
+                        Err(element_error(
+                            element.clone(),
+                            format!("{what} {v} must be a finite number greater than 0"),
+                        ))
+                    }
+                };
+                let geometry = match &collision.geometry {
+                    urdf_rs::Geometry::Box { size } => CollisionGeometry::Primitive(PrimitiveShape::Box {
+                        size: Vector3::new(
+                            positive("box size x", size.0[0])?,
+                            positive("box size y", size.0[1])?,
+                            positive("box size z", size.0[2])?,
+                        ),
+                    }),
+                    urdf_rs::Geometry::Cylinder { radius, length } => CollisionGeometry::Primitive(PrimitiveShape::Cylinder {
+                        radius: positive("cylinder radius", *radius)?,
+                        length: positive("cylinder length", *length)?,
+                    }),
+                    urdf_rs::Geometry::Capsule { radius, length } => CollisionGeometry::Primitive(PrimitiveShape::Capsule {
+                        radius: positive("capsule radius", *radius)?,
+                        length: positive("capsule length", *length)?,
+                    }),
+                    urdf_rs::Geometry::Sphere { radius } => CollisionGeometry::Primitive(PrimitiveShape::Sphere {
+                        radius: positive("sphere radius", *radius)?,
+                    }),
+                    urdf_rs::Geometry::Mesh { filename, scale } => {
+                        let scale = scale.map(|s| s.0).unwrap_or([1.0; 3]);
+                        CollisionGeometry::Mesh {
+                            uri: filename.clone(),
+                            scale: Vector3::new(
+                                positive("mesh scale x", scale[0])?,
+                                positive("mesh scale y", scale[1])?,
+                                positive("mesh scale z", scale[2])?,
+                            ),
+                        }
+                    }
+                };
+                collisions.push(CollisionElement {
+                    link: link.name.clone(),
+                    name: collision.name.clone(),
+                    link_from_geometry,
+                    geometry,
+                });
+            }
+        }
+
+        let links = robot.links.iter().map(|l| l.name.clone()).collect();
+        let tree = KinematicTree::new(links, joints).map_err(|e| RobotError::Tree {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            name: robot.name,
+            tree,
+            collisions,
+        })
+    }
+}
+
+/// A URDF `<origin xyz rpy>` as an isometry; rpy is R = Rz(yaw) Ry(pitch) Rx(roll).
+fn pose(origin: &urdf_rs::Pose) -> Result<Isometry3<f64>, String> {
+    let [x, y, z] = origin.xyz.0;
+    let [roll, pitch, yaw] = origin.rpy.0;
+    if ![x, y, z].iter().all(|v| v.is_finite()) {
+        return Err(format!("xyz {:?} is not finite", origin.xyz.0));
+    }
+    if ![roll, pitch, yaw].iter().all(|v| v.is_finite()) {
+        return Err(format!("rpy {:?} is not finite", origin.rpy.0));
+    }
+    Ok(Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(roll, pitch, yaw)),
+    ))
+}
