@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Package name -> the directory that holds the package (what `package://NAME` stands for).
+/// Package name -> the package's own directory, which `package://NAME` stands for.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PackageMap {
     packages: BTreeMap<String, PathBuf>,
