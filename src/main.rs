@@ -210,7 +210,9 @@ fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
             .collect();
         println!(
             "{}",
-            serde_json::to_string_pretty(&json!({"world_frame": robot.world_frame, "links": links, "cylinders": cylinders}))?
+            serde_json::to_string_pretty(
+                &json!({"world_frame": robot.world_frame, "links": links, "cylinders": cylinders})
+            )?
         );
         return Ok(());
     }

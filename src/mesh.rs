@@ -46,8 +46,14 @@ pub fn read_vertices(path: &Path) -> Result<Vec<Point3<f64>>, MeshError> {
     if vertices.is_empty() {
         return Err(error("the mesh has no vertices".into()));
     }
-    if let Some(bad) = vertices.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
-        return Err(error(format!("vertex {bad} is not finite: {:?}", vertices[bad])));
+    if let Some(bad) = vertices
+        .iter()
+        .position(|v| !v.iter().all(|c| c.is_finite()))
+    {
+        return Err(error(format!(
+            "vertex {bad} is not finite: {:?}",
+            vertices[bad]
+        )));
     }
     Ok(vertices)
 }

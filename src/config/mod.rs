@@ -51,7 +51,9 @@ pub enum ConfigError {
     },
     #[error("'{assignment}': {message}")]
     Assignment { assignment: String, message: String },
-    #[error("parameter 'robot.urdf' is not set: give a URDF (--urdf or robot.urdf in the params file)")]
+    #[error(
+        "parameter 'robot.urdf' is not set: give a URDF (--urdf or robot.urdf in the params file)"
+    )]
     NoUrdf,
 }
 
@@ -71,11 +73,12 @@ impl Config {
         let (entries, origin) = p.strings("robot.packages")?;
         for entry in entries {
             let origin = origin.clone().unwrap_or(ParamOrigin::CommandLine);
-            let (name, dir) = PackageMap::parse_entry(&entry).map_err(|message| ConfigError::Value {
-                name: "robot.packages".into(),
-                origin: origin.clone(),
-                message,
-            })?;
+            let (name, dir) =
+                PackageMap::parse_entry(&entry).map_err(|message| ConfigError::Value {
+                    name: "robot.packages".into(),
+                    origin: origin.clone(),
+                    message,
+                })?;
             packages.insert(name, resolve_path(&dir.to_string_lossy(), &origin));
         }
         let mesh_padding = p.double_at_least("robot.mesh_padding", 0.0, 0.0)?;
@@ -84,7 +87,9 @@ impl Config {
         let rpy = p.doubles("world_from_root.rotation_rpy", &[0.0; 3], 3)?;
         let world_from_root = Isometry3::from_parts(
             Translation3::new(t[0], t[1], t[2]),
-            UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2])),
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(
+                rpy[0], rpy[1], rpy[2],
+            )),
         );
         p.finish(KNOWN_PARAMETERS)?;
         Ok(Self {

@@ -76,13 +76,18 @@ impl Parameters {
     }
 
     /// [`Self::read_file`] on text; `path` names it.
-    pub fn read_str(&mut self, text: &str, path: &Path, node_name: &str) -> Result<(), ConfigError> {
+    pub fn read_str(
+        &mut self,
+        text: &str,
+        path: &Path,
+        node_name: &str,
+    ) -> Result<(), ConfigError> {
         let file_error = |message: String| ConfigError::File {
             path: path.to_path_buf(),
             message,
         };
-        let documents =
-            YamlLoader::load_from_str(text).map_err(|e| file_error(format!("not valid YAML: {e}")))?;
+        let documents = YamlLoader::load_from_str(text)
+            .map_err(|e| file_error(format!("not valid YAML: {e}")))?;
         let Some(Yaml::Hash(nodes)) = documents.first() else {
             return Err(file_error(
                 "expected a mapping of node names to `ros__parameters`".into(),
@@ -99,7 +104,9 @@ impl Parameters {
             }
             matched = true;
             let Yaml::Hash(section) = section else {
-                return Err(file_error(format!("'{node}' must be a mapping with `ros__parameters`")));
+                return Err(file_error(format!(
+                    "'{node}' must be a mapping with `ros__parameters`"
+                )));
             };
             for (key, value) in section {
                 match (key, value) {
@@ -137,7 +144,9 @@ impl Parameters {
                 other => {
                     return Err(ConfigError::File {
                         path: origin_path(origin),
-                        message: format!("parameter name {other:?} under '{prefix}' is not a string"),
+                        message: format!(
+                            "parameter name {other:?} under '{prefix}' is not a string"
+                        ),
                     })
                 }
             };
@@ -163,10 +172,12 @@ impl Parameters {
 
     /// Sets one parameter from `NAME:=VALUE`, the value read as YAML as ROS 2 does (`-p`).
     pub fn set_from_assignment(&mut self, assignment: &str) -> Result<(), ConfigError> {
-        let (name, text) = assignment.split_once(":=").ok_or_else(|| ConfigError::Assignment {
-            assignment: assignment.to_string(),
-            message: "expected NAME:=VALUE".into(),
-        })?;
+        let (name, text) = assignment
+            .split_once(":=")
+            .ok_or_else(|| ConfigError::Assignment {
+                assignment: assignment.to_string(),
+                message: "expected NAME:=VALUE".into(),
+            })?;
         let yaml = YamlLoader::load_from_str(text)
             .ok()
             .and_then(|docs| docs.into_iter().next())
@@ -209,7 +220,9 @@ fn section_applies(section: &str, node_name: &str) -> bool {
     let name = section.trim_start_matches('/');
     section == "/**"
         || name == node_name
-        || name.rsplit_once('/').is_some_and(|(_, last)| last == node_name)
+        || name
+            .rsplit_once('/')
+            .is_some_and(|(_, last)| last == node_name)
 }
 
 fn to_param(value: &Yaml) -> Result<ParamValue, String> {
@@ -296,7 +309,12 @@ impl ParamReader {
         self.values.remove(name)
     }
 
-    fn type_error(name: &str, origin: ParamOrigin, expected: &str, got: &ParamValue) -> ConfigError {
+    fn type_error(
+        name: &str,
+        origin: ParamOrigin,
+        expected: &str,
+        got: &ParamValue,
+    ) -> ConfigError {
         ConfigError::Type {
             name: name.to_string(),
             origin,
@@ -318,7 +336,9 @@ impl ParamReader {
             None => return Ok(default),
             Some((ParamValue::Double(v), origin)) => (v, origin),
             Some((ParamValue::Integer(v), origin)) => (v as f64, origin),
-            Some((other, origin)) => return Err(Self::type_error(name, origin, "a double", &other)),
+            Some((other, origin)) => {
+                return Err(Self::type_error(name, origin, "a double", &other))
+            }
         };
         if value.is_finite() {
             Ok(value)
@@ -332,7 +352,12 @@ impl ParamReader {
     }
 
     /// A finite double of at least `min`.
-    pub fn double_at_least(&mut self, name: &str, default: f64, min: f64) -> Result<f64, ConfigError> {
+    pub fn double_at_least(
+        &mut self,
+        name: &str,
+        default: f64,
+        min: f64,
+    ) -> Result<f64, ConfigError> {
         let origin = self.values.get(name).map(|(_, o)| o.clone());
         let value = self.double(name, default)?;
         match origin {
@@ -360,13 +385,25 @@ impl ParamReader {
     }
 
     /// A double array of exactly `len` finite values.
-    pub fn doubles(&mut self, name: &str, default: &[f64], len: usize) -> Result<Vec<f64>, ConfigError> {
+    pub fn doubles(
+        &mut self,
+        name: &str,
+        default: &[f64],
+        len: usize,
+    ) -> Result<Vec<f64>, ConfigError> {
         let (values, origin) = match self.take(name) {
             None => return Ok(default.to_vec()),
             Some((ParamValue::DoubleArray(v), origin)) => (v, origin),
-            Some((ParamValue::IntegerArray(v), origin)) => (v.into_iter().map(|i| i as f64).collect(), origin),
+            Some((ParamValue::IntegerArray(v), origin)) => {
+                (v.into_iter().map(|i| i as f64).collect(), origin)
+            }
             Some((other, origin)) => {
-                return Err(Self::type_error(name, origin, &format!("an array of {len} doubles"), &other))
+                return Err(Self::type_error(
+                    name,
+                    origin,
+                    &format!("an array of {len} doubles"),
+                    &other,
+                ))
             }
         };
         if values.len() != len || !values.iter().all(|v| v.is_finite()) {
@@ -380,7 +417,10 @@ impl ParamReader {
     }
 
     /// A string array, each entry with the origin it came from.
-    pub fn strings(&mut self, name: &str) -> Result<(Vec<String>, Option<ParamOrigin>), ConfigError> {
+    pub fn strings(
+        &mut self,
+        name: &str,
+    ) -> Result<(Vec<String>, Option<ParamOrigin>), ConfigError> {
         match self.take(name) {
             None => Ok((Vec::new(), None)),
             Some((ParamValue::StringArray(v), origin)) => Ok((v, Some(origin))),
@@ -417,10 +457,9 @@ impl ParamReader {
 pub fn resolve_path(text: &str, origin: &ParamOrigin) -> PathBuf {
     let path = PathBuf::from(text);
     match origin {
-        ParamOrigin::File(file) if path.is_relative() => file
-            .parent()
-            .map(|dir| dir.join(&path))
-            .unwrap_or(path),
+        ParamOrigin::File(file) if path.is_relative() => {
+            file.parent().map(|dir| dir.join(&path)).unwrap_or(path)
+        }
         _ => path,
     }
 }

@@ -223,7 +223,9 @@ impl<'a> DescriptionParser<'a> {
             .iter()
             .find(|(k, _)| !element.used.contains(k))
         {
-            Some((key, _)) => Err(self.element_error(element, format!("unknown attribute '{key}'"))),
+            Some((key, _)) => {
+                Err(self.element_error(element, format!("unknown attribute '{key}'")))
+            }
             None => Ok(()),
         }
     }
@@ -352,10 +354,9 @@ impl<'a> DescriptionParser<'a> {
                 Event::Empty(start) => start,
                 Event::Start(start) => {
                     let element = self.element(&start, start_byte)?;
-                    return Err(self.element_error(
-                        &element,
-                        "must be empty (its values are attributes)",
-                    ));
+                    return Err(
+                        self.element_error(&element, "must be empty (its values are attributes)")
+                    );
                 }
                 Event::End(_) => break,
                 Event::Eof => return Err(self.malformed("unexpected end of file in <cylinder>")),

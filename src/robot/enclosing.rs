@@ -1,6 +1,8 @@
 //! Conservative cylinders around URDF collision geometry: every point of the shape lies inside.
 
-use nalgebra::{Isometry3, Matrix3, Point2, Point3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3, Point2, Point3, Rotation3, SymmetricEigen, UnitQuaternion, Vector3,
+};
 
 use super::urdf::PrimitiveShape;
 
@@ -33,7 +35,11 @@ fn enclosing_box(size: &Vector3<f64>) -> EnclosingCylinder {
     let longest = size.imax();
     let (a, b) = ((longest + 1) % 3, (longest + 2) % 3);
     // The cylinder's z maps to the box's longest axis; its x and y to the other two, cyclically.
-    let columns = [Vector3::ith(a, 1.0), Vector3::ith(b, 1.0), Vector3::ith(longest, 1.0)];
+    let columns = [
+        Vector3::ith(a, 1.0),
+        Vector3::ith(b, 1.0),
+        Vector3::ith(longest, 1.0),
+    ];
     let rotation = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&columns));
     EnclosingCylinder {
         radius: 0.5 * size[a].hypot(size[b]),
@@ -61,21 +67,30 @@ pub fn enclosing_points(points: &[Point3<f64>], padding: f64) -> Option<Enclosin
         acc + d * d.transpose()
     }) / n;
     let eigen = SymmetricEigen::new(covariance);
-    let axis = eigen.eigenvectors.column(eigen.eigenvalues.imax()).normalize();
+    let axis = eigen
+        .eigenvectors
+        .column(eigen.eigenvalues.imax())
+        .normalize();
     let axis = if axis.iter().all(|c| c.is_finite()) {
         axis
     } else {
         Vector3::z()
     };
-    let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &axis)
-        .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+    let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+    });
 
     // Points in a frame at the mean whose z is the axis.
     let frame = Isometry3::from_parts(mean.into(), rotation);
-    let local: Vec<Point3<f64>> = points.iter().map(|p| frame.inverse_transform_point(p)).collect();
+    let local: Vec<Point3<f64>> = points
+        .iter()
+        .map(|p| frame.inverse_transform_point(p))
+        .collect();
     let (z_min, z_max) = local
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.z), hi.max(p.z)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.z), hi.max(p.z))
+        });
     let across: Vec<Point2<f64>> = local.iter().map(|p| Point2::new(p.x, p.y)).collect();
     let centre = smallest_enclosing_circle(&across);
     let geometry_from_cylinder =
@@ -106,7 +121,8 @@ fn smallest_enclosing_circle(points: &[Point2<f64>]) -> Point2<f64> {
         state ^= state << 17;
         order.swap(i, (state % (i as u64 + 1)) as usize);
     }
-    let inside = |c: &Point2<f64>, r: f64, p: &Point2<f64>| (p - c).norm() <= r * (1.0 + 1e-12) + 1e-15;
+    let inside =
+        |c: &Point2<f64>, r: f64, p: &Point2<f64>| (p - c).norm() <= r * (1.0 + 1e-12) + 1e-15;
     let Some(&start) = order.first() else {
         return Point2::origin();
     };
@@ -147,6 +163,7 @@ fn circle_through(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> (Point2<
         return (centre, (p - centre).norm());
     }
     let (ab2, ac2) = (ab.norm_squared(), ac.norm_squared());
-    let offset = nalgebra::Vector2::new(ac.y * ab2 - ab.y * ac2, ab.x * ac2 - ac.x * ab2) / (2.0 * cross);
+    let offset =
+        nalgebra::Vector2::new(ac.y * ab2 - ab.y * ac2, ab.x * ac2 - ac.x * ab2) / (2.0 * cross);
     (a + offset, offset.norm())
 }

@@ -42,7 +42,9 @@ pub enum RobotError {
         link: String,
         urdf: PathBuf,
     },
-    #[error("{path}: root_frame '{root_frame}' is not the URDF's root link '{urdf_root}' ({urdf})")]
+    #[error(
+        "{path}: root_frame '{root_frame}' is not the URDF's root link '{urdf_root}' ({urdf})"
+    )]
     RootFrameMismatch {
         path: PathBuf,
         root_frame: String,

@@ -264,9 +264,9 @@ impl KinematicTree {
             let joint = &self.joints[j];
             let parent_from_child = match joint.kind {
                 JointKind::Fixed => Some(joint.parent_from_joint),
-                kind => self.position(positions, j).map(|q| {
-                    joint.parent_from_joint * joint_motion(kind, &joint.axis, q)
-                }),
+                kind => self
+                    .position(positions, j)
+                    .map(|q| joint.parent_from_joint * joint_motion(kind, &joint.axis, q)),
             };
             world_from_link[self.joint_child[j]] = parent_from_child.map(|p| world_from_parent * p);
         }
@@ -308,12 +308,13 @@ fn resolve_mimics(
         };
         let mut steps = 0;
         while let Some(mimic) = &joints[source.joint].mimic {
-            let leader = *joint_index
-                .get(&mimic.leader)
-                .ok_or_else(|| TreeError::UnknownMimicLeader {
-                    joint: joints[source.joint].name.clone(),
-                    leader: mimic.leader.clone(),
-                })?;
+            let leader =
+                *joint_index
+                    .get(&mimic.leader)
+                    .ok_or_else(|| TreeError::UnknownMimicLeader {
+                        joint: joints[source.joint].name.clone(),
+                        leader: mimic.leader.clone(),
+                    })?;
             if joints[leader].kind == JointKind::Fixed {
                 return Err(TreeError::FixedMimicLeader {
                     joint: joints[source.joint].name.clone(),

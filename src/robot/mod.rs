@@ -155,14 +155,19 @@ impl RobotModel {
 
     /// Places every link and cylinder in the world frame, reusing `placement`'s buffers.
     pub fn place_into(&self, positions: &JointPositions, placement: &mut Placement) {
-        self.tree
-            .link_poses_into(&self.world_from_root, positions, &mut placement.world_from_link);
+        self.tree.link_poses_into(
+            &self.world_from_root,
+            positions,
+            &mut placement.world_from_link,
+        );
         placement.world_from_cylinder.clear();
         placement.world_from_cylinder.extend(
             self.cylinders
                 .iter()
                 .zip(&self.cylinder_link)
-                .map(|(c, &link)| placement.world_from_link[link].map(|w| w * c.link_from_cylinder)),
+                .map(|(c, &link)| {
+                    placement.world_from_link[link].map(|w| w * c.link_from_cylinder)
+                }),
         );
     }
 
@@ -210,9 +215,15 @@ pub fn derive_description(
                     .iter()
                     .map(|v| v.coords.component_mul(scale).into())
                     .collect();
-                enclosing_points(&scaled, mesh_padding).ok_or_else(|| {
-                    mesh_error("the mesh has no vertices".into())
-                })?
+                // Mesh files hold float32: allow for their rounding so that the cylinder also holds
+                // the values the file's author meant.
+                let largest = scaled
+                    .iter()
+                    .map(|p: &nalgebra::Point3<f64>| p.coords.amax())
+                    .fold(0.0, f64::max);
+                let f32_rounding = largest * f64::from(f32::EPSILON);
+                enclosing_points(&scaled, mesh_padding + f32_rounding)
+                    .ok_or_else(|| mesh_error("the mesh has no vertices".into()))?
             }
             CollisionGeometry::Primitive(shape) => enclosing_primitive(shape),
         };
@@ -250,4 +261,3 @@ pub fn derive_description(
         cylinders,
     })
 }
-

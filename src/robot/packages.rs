@@ -52,7 +52,10 @@ impl PackageMap {
         if path.is_file() {
             Ok(path)
         } else {
-            Err(format!("resolves to {}, which is not a file", path.display()))
+            Err(format!(
+                "resolves to {}, which is not a file",
+                path.display()
+            ))
         }
     }
 }

@@ -10,12 +10,22 @@ use super::RobotError;
 /// A primitive collision shape, in the URDF's terms (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PrimitiveShape {
-    Box { size: Vector3<f64> },
+    Box {
+        size: Vector3<f64>,
+    },
     /// Axis along the local z.
-    Cylinder { radius: f64, length: f64 },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
     /// A cylinder of `length` along z with half-spheres on both ends.
-    Capsule { radius: f64, length: f64 },
-    Sphere { radius: f64 },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
 }
 
 /// A collision shape of a link.
@@ -23,7 +33,10 @@ pub enum PrimitiveShape {
 pub enum CollisionGeometry {
     Primitive(PrimitiveShape),
     /// A mesh file by URI, scaled per axis.
-    Mesh { uri: String, scale: Vector3<f64> },
+    Mesh {
+        uri: String,
+        scale: Vector3<f64>,
+    },
 }
 
 /// One `<collision>` element of a link.
@@ -88,7 +101,10 @@ impl UrdfRobot {
             if !axis.iter().all(|c| c.is_finite()) || axis.norm() < 1e-12 {
                 return Err(element_error(
                     element,
-                    format!("axis xyz {:?} is not a finite non-zero vector", joint.axis.xyz.0),
+                    format!(
+                        "axis xyz {:?} is not a finite non-zero vector",
+                        joint.axis.xyz.0
+                    ),
                 ));
             }
             let limits = match kind {
@@ -151,24 +167,32 @@ impl UrdfRobot {
                     }
                 };
                 let geometry = match &collision.geometry {
-                    urdf_rs::Geometry::Box { size } => CollisionGeometry::Primitive(PrimitiveShape::Box {
-                        size: Vector3::new(
-                            positive("box size x", size.0[0])?,
-                            positive("box size y", size.0[1])?,
-                            positive("box size z", size.0[2])?,
-                        ),
-                    }),
-                    urdf_rs::Geometry::Cylinder { radius, length } => CollisionGeometry::Primitive(PrimitiveShape::Cylinder {
-                        radius: positive("cylinder radius", *radius)?,
-                        length: positive("cylinder length", *length)?,
-                    }),
-                    urdf_rs::Geometry::Capsule { radius, length } => CollisionGeometry::Primitive(PrimitiveShape::Capsule {
-                        radius: positive("capsule radius", *radius)?,
-                        length: positive("capsule length", *length)?,
-                    }),
-                    urdf_rs::Geometry::Sphere { radius } => CollisionGeometry::Primitive(PrimitiveShape::Sphere {
-                        radius: positive("sphere radius", *radius)?,
-                    }),
+                    urdf_rs::Geometry::Box { size } => {
+                        CollisionGeometry::Primitive(PrimitiveShape::Box {
+                            size: Vector3::new(
+                                positive("box size x", size.0[0])?,
+                                positive("box size y", size.0[1])?,
+                                positive("box size z", size.0[2])?,
+                            ),
+                        })
+                    }
+                    urdf_rs::Geometry::Cylinder { radius, length } => {
+                        CollisionGeometry::Primitive(PrimitiveShape::Cylinder {
+                            radius: positive("cylinder radius", *radius)?,
+                            length: positive("cylinder length", *length)?,
+                        })
+                    }
+                    urdf_rs::Geometry::Capsule { radius, length } => {
+                        CollisionGeometry::Primitive(PrimitiveShape::Capsule {
+                            radius: positive("capsule radius", *radius)?,
+                            length: positive("capsule length", *length)?,
+                        })
+                    }
+                    urdf_rs::Geometry::Sphere { radius } => {
+                        CollisionGeometry::Primitive(PrimitiveShape::Sphere {
+                            radius: positive("sphere radius", *radius)?,
+                        })
+                    }
                     urdf_rs::Geometry::Mesh { filename, scale } => {
                         let scale = scale.map(|s| s.0).unwrap_or([1.0; 3]);
                         CollisionGeometry::Mesh {

@@ -1,0 +1,169 @@
+//! The params file: the shipped one is valid and loads the shipped robot; bad files and parameters are errors
+//! that name the file and the parameter.
+
+use std::path::{Path, PathBuf};
+
+use odt::config::{Config, ConfigError, Parameters, NODE_NAME};
+use odt::robot::RobotModel;
+
+fn load(text: &str, path: &Path) -> Result<Config, ConfigError> {
+    let mut parameters = Parameters::default();
+    parameters.read_str(text, path, NODE_NAME)?;
+    Config::from_parameters(parameters)
+}
+
+fn error(text: &str) -> String {
+    load(text, Path::new("/cell/params.yaml"))
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn shipped_params_file_loads_the_shipped_robot() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
+    let mut parameters = Parameters::default();
+    parameters.read_file(&path, NODE_NAME).unwrap();
+    let config = Config::from_parameters(parameters).unwrap();
+    let robot = RobotModel::load(&config.robot).unwrap();
+    assert_eq!(robot.world_frame, "world");
+    assert_eq!(robot.cylinders().len(), 7);
+    assert_eq!(robot.tree().independent_joints().count(), 6);
+}
+
+#[test]
+fn relative_paths_are_relative_to_the_params_file() {
+    let config = load(
+        "odt:\n  ros__parameters:\n    robot:\n      urdf: robots/r.urdf\n      description: /abs/r.xml\n      packages: [\"pkg=meshes\"]\n",
+        Path::new("/cell/config/params.yaml"),
+    )
+    .unwrap();
+    assert_eq!(config.robot.urdf, Path::new("/cell/config/robots/r.urdf"));
+    assert_eq!(
+        config.robot.description.as_deref(),
+        Some(Path::new("/abs/r.xml"))
+    );
+    let packages: Vec<_> = config.robot.packages.iter().collect();
+    assert_eq!(
+        packages,
+        [(&"pkg".to_string(), &PathBuf::from("/cell/config/meshes"))]
+    );
+}
+
+#[test]
+fn sections_for_this_node_apply_and_others_do_not() {
+    let text = "other_node:\n  ros__parameters:\n    colour: red\n/**:\n  ros__parameters:\n    world_frame: cell\n/robot1/odt:\n  ros__parameters:\n    robot:\n      urdf: r.urdf\n";
+    let config = load(text, Path::new("p.yaml")).unwrap();
+    assert_eq!(config.robot.world_frame, "cell");
+    assert!(
+        error("other_node:\n  ros__parameters:\n    robot.urdf: x\n")
+            .contains("no section for node 'odt'")
+    );
+}
+
+#[test]
+fn overrides_replace_file_values() {
+    let mut parameters = Parameters::default();
+    parameters
+        .read_str(
+            "odt:\n  ros__parameters:\n    robot:\n      urdf: r.urdf\n    world_frame: a\n",
+            Path::new("p.yaml"),
+            NODE_NAME,
+        )
+        .unwrap();
+    parameters.set_from_assignment("world_frame:=b").unwrap();
+    parameters
+        .set_from_assignment("world_from_root.translation:=[1, 2.5, -3]")
+        .unwrap();
+    let config = Config::from_parameters(parameters).unwrap();
+    assert_eq!(config.robot.world_frame, "b");
+    assert_eq!(
+        config.robot.world_from_root.translation.vector.as_slice(),
+        [1.0, 2.5, -3.0]
+    );
+}
+
+#[test]
+fn bad_parameters_are_named() {
+    let file = "/cell/params.yaml";
+    let with = |params: &str| {
+        format!("odt:\n  ros__parameters:\n    robot:\n      urdf: r.urdf\n{params}")
+    };
+    let cases: &[(String, &[&str])] = &[
+        (
+            with("    robot_frame: x\n"),
+            &["unknown parameter 'robot_frame'", file],
+        ),
+        (
+            with("    world_frme: x\n"),
+            &[
+                "unknown parameter 'world_frme'",
+                "did you mean 'world_frame'",
+            ],
+        ),
+        (
+            with("    world_frame: 3\n"),
+            &["'world_frame'", "expected a string"],
+        ),
+        (
+            with("    world_frame: \"\"\n"),
+            &["'world_frame'", "must not be empty"],
+        ),
+        (
+            with("    world_from_root:\n      translation: [1, 2]\n"),
+            &["'world_from_root.translation'", "expected 3 finite numbers"],
+        ),
+        (
+            with("    world_from_root:\n      rotation_rpy: [0, .nan, 0]\n"),
+            &["'world_from_root.rotation_rpy'"],
+        ),
+        (
+            with("    world_from_root:\n      translation: [1, x, 2]\n"),
+            &["'world_from_root.translation'", "mixes"],
+        ),
+        (
+            with("      mesh_padding: -0.1\n"),
+            &["'robot.mesh_padding'", "below the minimum 0"],
+        ),
+        (
+            with("      mesh_padding: thick\n"),
+            &["'robot.mesh_padding'", "expected a double"],
+        ),
+        (
+            with("      packages: [\"no_equals\"]\n"),
+            &["'robot.packages'", "NAME=DIR"],
+        ),
+        (
+            "odt:\n  ros__parameters:\n    world_frame: w\n".into(),
+            &["'robot.urdf' is not set"],
+        ),
+        ("odt: [1, 2\n".into(), &[file, "not valid YAML"]),
+        ("- a\n- b\n".into(), &[file, "expected a mapping"]),
+        (
+            "odt:\n  parameters:\n    x: 1\n".into(),
+            &[file, "only `ros__parameters`"],
+        ),
+    ];
+    for (text, expected) in cases {
+        let message = error(text);
+        for part in *expected {
+            assert!(
+                message.contains(part),
+                "'{part}' not in: {message}\nfor:\n{text}"
+            );
+        }
+    }
+    let missing = Path::new("/nonexistent/params.yaml");
+    let message = Parameters::default()
+        .read_file(missing, NODE_NAME)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("/nonexistent/params.yaml") && message.contains("cannot read"),
+        "{message}"
+    );
+    let message = Parameters::default()
+        .set_from_assignment("world_frame=b")
+        .unwrap_err()
+        .to_string();
+    assert!(message.contains("NAME:=VALUE"), "{message}");
+}
