@@ -20,9 +20,9 @@ fn stderr(output: &Output) -> String {
 
 const JOINTS: &str = "joint_1=0.3,joint_2=-0.5,joint_3=0.4,joint_4=0.1,joint_5=0.5,joint_6=-0.2";
 
-#[test]
-fn poses_json_has_the_documented_shape() {
-    let output = odt(&[
+/// `odt robot poses --json` on the shipped params file at `JOINTS`.
+fn shipped_poses() -> Output {
+    odt(&[
         "robot",
         "poses",
         "--params-file",
@@ -30,7 +30,12 @@ fn poses_json_has_the_documented_shape() {
         "--joints",
         JOINTS,
         "--json",
-    ]);
+    ])
+}
+
+#[test]
+fn poses_json_has_the_documented_shape() {
+    let output = shipped_poses();
     assert!(output.status.success(), "{}", stderr(&output));
     let json: Value = serde_json::from_slice(&output.stdout).unwrap();
     let links = json["links"].as_object().unwrap();
@@ -184,19 +189,7 @@ fn derived_cylinders_are_written_and_read_back() {
     ]);
     assert!(output.status.success(), "{}", stderr(&output));
     let derived: Value = serde_json::from_slice(&output.stdout).unwrap();
-    let shipped: Value = serde_json::from_slice(
-        &odt(&[
-            "robot",
-            "poses",
-            "--params-file",
-            "config/params.yaml",
-            "--joints",
-            JOINTS,
-            "--json",
-        ])
-        .stdout,
-    )
-    .unwrap();
+    let shipped: Value = serde_json::from_slice(&shipped_poses().stdout).unwrap();
     // The shipped description was chosen as the URDF's collision cylinders: the derived ones coincide.
     let (derived, shipped) = (
         derived["cylinders"].as_array().unwrap(),

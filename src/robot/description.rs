@@ -37,11 +37,7 @@ pub struct RobotDescription {
 impl RobotDescription {
     /// Reads and checks a description file.
     pub fn read(path: &Path) -> Result<Self, RobotError> {
-        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse(&text, path)
+        Self::parse(&super::read_text(path)?, path)
     }
 
     /// Parses a description; `path` names the source in errors.

@@ -179,6 +179,14 @@ impl RobotModel {
     }
 }
 
+/// A text file of the robot's, with the path in the error.
+fn read_text(path: &Path) -> Result<String, RobotError> {
+    std::fs::read_to_string(path).map_err(|source| RobotError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// One conservative cylinder per URDF collision element, in link and element order: primitives
 /// by their exact enclosing cylinder, meshes along their principal axis grown by `mesh_padding`.
 pub fn derive_description(

@@ -61,11 +61,7 @@ pub struct UrdfRobot {
 impl UrdfRobot {
     /// Reads a URDF and checks that its joints form one tree ODT can move.
     pub fn read(path: &Path) -> Result<Self, RobotError> {
-        let text = std::fs::read_to_string(path).map_err(|source| RobotError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse(&text, path)
+        Self::parse(&super::read_text(path)?, path)
     }
 
     /// Parses URDF text; `path` names the source in errors and anchors relative mesh paths.
