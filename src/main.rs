@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{bail, Context, Result};
+use std::io::Write as _;
+
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use nalgebra::Isometry3;
 use serde_json::{json, Value};
@@ -105,6 +107,14 @@ impl ConfigArgs {
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped early (`odt ... | head`) is not an error of ours.
+        Err(error)
+            if error
+                .downcast_ref::<std::io::Error>()
+                .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(error) => {
             eprintln!("odt: error: {error:#}");
             ExitCode::FAILURE
@@ -156,6 +166,7 @@ fn pose_json(pose: &Option<Isometry3<f64>>) -> (Value, Value) {
 
 fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
     let robot = RobotModel::load(&config.robot)?;
+    let mut out = std::io::stdout().lock();
     let joints = parse_joints(joints)?;
     let mut positions = robot.unknown_positions();
     let warnings = robot
@@ -208,26 +219,25 @@ fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
                        "half_height": c.half_height, "translation": t, "rotation_xyzw": q})
             })
             .collect();
-        println!(
-            "{}",
-            serde_json::to_string_pretty(
-                &json!({"world_frame": robot.world_frame, "links": links, "cylinders": cylinders})
-            )?
-        );
+        let document =
+            json!({"world_frame": robot.world_frame, "links": links, "cylinders": cylinders});
+        writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
         return Ok(());
     }
 
-    println!(
+    writeln!(
+        out,
         "{} {} in frame '{}': {} cylinders",
         robot.brand,
         robot.model,
         robot.world_frame,
         robot.cylinders().len()
-    );
-    println!(
+    )?;
+    writeln!(
+        out,
         "{:<20} {:<20} {:>8} {:>8}  {:>30}",
         "cylinder", "link", "radius", "half_h", "centre x y z (m)"
-    );
+    )?;
     for (cylinder, pose) in robot.cylinders().iter().zip(&placement.world_from_cylinder) {
         let centre = match pose {
             Some(p) => {
@@ -236,18 +246,17 @@ fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
             }
             None => "no pose".to_string(),
         };
-        println!(
+        writeln!(
+            out,
             "{:<20} {:<20} {:>8.4} {:>8.4}  {:>30}",
             cylinder.name, cylinder.link, cylinder.radius, cylinder.half_height, centre
-        );
+        )?;
     }
     Ok(())
 }
 
+/// Derives cylinders from the URDF; a description in the configuration is not read.
 fn robot_cylinders(config: &Config, out: &Path) -> Result<()> {
-    if config.robot.description.is_some() {
-        bail!("robot cylinders derives cylinders from the URDF: drop --description / robot.description");
-    }
     let urdf = UrdfRobot::read(&config.robot.urdf)?;
     let description = derive_description(&urdf, &config.robot.packages, config.robot.mesh_padding)?;
     description.write(out)?;

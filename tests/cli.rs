@@ -44,6 +44,10 @@ fn poses_json_has_the_documented_shape() {
         assert_eq!(pose["translation"].as_array().unwrap().len(), 3);
         assert_eq!(pose["rotation_xyzw"].as_array().unwrap().len(), 4);
     }
+    for cylinder in json["cylinders"].as_array().unwrap() {
+        assert_eq!(cylinder["translation"].as_array().unwrap().len(), 3);
+        assert_eq!(cylinder["rotation_xyzw"].as_array().unwrap().len(), 4);
+    }
     let names: Vec<&str> = json["cylinders"]
         .as_array()
         .unwrap()
@@ -211,5 +215,12 @@ fn derived_cylinders_are_written_and_read_back() {
             );
             assert!((a - b).abs() < 1e-12, "{d} vs {s}");
         }
+        // Same rotation: |<q_d, q_s>| = 1 (q and -q are the same rotation).
+        let dot: f64 = (0..4)
+            .map(|i| {
+                d["rotation_xyzw"][i].as_f64().unwrap() * s["rotation_xyzw"][i].as_f64().unwrap()
+            })
+            .sum();
+        assert!((dot.abs() - 1.0).abs() < 1e-12, "{d} vs {s}");
     }
 }

@@ -136,6 +136,73 @@ fn joint_values_outside_limits_are_taken_and_reported() {
 }
 
 #[test]
+fn mimic_chains_compose_and_cycles_are_rejected() {
+    let chain = |second_leader: &str| {
+        format!(
+            r#"<robot name="m"><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+      <joint name="lead" type="prismatic"><parent link="a"/><child link="b"/><axis xyz="1 0 0"/>
+        <limit lower="-1" upper="1" effort="0" velocity="1"/></joint>
+      <joint name="first" type="prismatic"><parent link="a"/><child link="c"/><axis xyz="0 1 0"/>
+        <limit lower="-9" upper="9" effort="0" velocity="1"/><mimic joint="{second_leader}" multiplier="-3" offset="0.5"/></joint>
+      <joint name="second" type="prismatic"><parent link="a"/><child link="d"/><axis xyz="0 0 1"/>
+        <limit lower="-9" upper="9" effort="0" velocity="1"/><mimic joint="first" multiplier="2" offset="-0.25"/></joint>
+    </robot>"#
+        )
+    };
+    let urdf = UrdfRobot::parse(&chain("lead"), Path::new("m.urdf")).unwrap();
+    let tree = urdf.tree.clone();
+    let description = RobotDescription::parse(
+        r#"<robot root_frame="a"><cylinder id="0" name="x" half_height="1" radius="1"><frame name="d"/></cylinder></robot>"#,
+        Path::new("m.xml"),
+    )
+    .unwrap();
+    let robot = RobotModel::new(
+        urdf,
+        description,
+        None,
+        "world".into(),
+        Isometry3::identity(),
+    )
+    .unwrap();
+    let mut q = robot.unknown_positions();
+    robot.set_positions(&mut q, [("lead", 0.2)]).unwrap();
+    let placement = robot.place(&q);
+    // first = -3 * 0.2 + 0.5 = -0.1; second = 2 * first - 0.25 = -0.45.
+    let pose = |link: &str| placement.world_from_link[tree.link_index(link).unwrap()].unwrap();
+    assert_close(&pose("c").translation.vector, &Vector3::new(0.0, -0.1, 0.0));
+    assert_close(
+        &pose("d").translation.vector,
+        &Vector3::new(0.0, 0.0, -0.45),
+    );
+    let message = urdf_error(&chain("second"));
+    assert!(message.contains("mimic joints form a cycle"), "{message}");
+}
+
+#[test]
+fn a_rejected_batch_changes_nothing() {
+    let robot = chain_model(Isometry3::identity());
+    let mut q = robot.unknown_positions();
+    robot.set_positions(&mut q, [("turn", 0.1)]).unwrap();
+    assert!(robot
+        .set_positions(&mut q, [("turn", 0.5), ("slide", f64::NAN)])
+        .is_err());
+    assert_eq!(q.get(robot.tree(), "turn"), Some(0.1));
+}
+
+#[test]
+fn fixed_joints_may_have_a_zero_axis_and_meshes_a_mirroring_scale() {
+    let urdf = r#"<robot name="r"><link name="a"/><link name="b"/>
+      <joint name="j" type="fixed"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/></joint></robot>"#;
+    assert!(UrdfRobot::parse(urdf, Path::new("r.urdf")).is_ok());
+    let mirrored = r#"<robot name="r"><link name="a"><collision><geometry><mesh filename="m.stl" scale="-1 1 1"/>
+      </geometry></collision></link></robot>"#;
+    assert!(UrdfRobot::parse(mirrored, Path::new("r.urdf")).is_ok());
+    let flat = mirrored.replace("-1 1 1", "0 1 1");
+    assert!(urdf_error(&flat).contains("mesh scale x 0 must be a finite non-zero number"));
+    assert!(urdf_error("<robot name=\"r\"/>").contains("the robot has no <link>"));
+}
+
+#[test]
 fn bad_joint_values_are_rejected() {
     let robot = chain_model(Isometry3::identity());
     let mut q = robot.unknown_positions();
@@ -266,7 +333,7 @@ fn the_issue_example_reads_as_written() {
 }
 
 #[test]
-fn description_round_trips_bit_for_bit() {
+fn description_round_trips() {
     let urdf = UrdfRobot::parse(CHAIN, Path::new("chain.urdf")).unwrap();
     let derived = derive_description(&urdf, &PackageMap::default(), 0.0).unwrap();
     let again = RobotDescription::parse(&derived.to_xml(), Path::new("again.xml")).unwrap();
@@ -280,12 +347,11 @@ fn description_round_trips_bit_for_bit() {
             a.link_from_cylinder.translation,
             b.link_from_cylinder.translation
         );
-        assert!(
-            a.link_from_cylinder
-                .rotation
-                .angle_to(&b.link_from_cylinder.rotation)
-                < 1e-15
+        let (qa, qb) = (
+            a.link_from_cylinder.rotation.coords,
+            b.link_from_cylinder.rotation.coords,
         );
+        assert!((qa - qb).amax() <= 2.0 * f64::EPSILON, "{qa:?} vs {qb:?}");
     }
 }
 
@@ -339,6 +405,18 @@ fn bad_descriptions_name_line_element_and_field() {
             &["robot.xml", "line 4", "malformed XML"],
         ),
         ("", &["no <robot> element"]),
+        (
+            "<robot root_frame=\"b\">\n\n<cylinder id=\"1\" name=\"c\" half_height=\"1\" radius=\"1\"><frame name=\"l\"/></cylinder>\n</robot>\n<robot/>",
+            &["line 5", "content after </robot>"],
+        ),
+        (
+            "<robot root_frame=\"b\">\n<cylinder id=\"1\" name=\"c\" half_height=\"1\" radius=\"1\">\n\nstray<frame name=\"l\"/></cylinder></robot>",
+            &["line 4", "unexpected text inside <cylinder>"],
+        ),
+        (
+            "<robot root_frame=\"b\">\n\n<cylinder id=\"1\" name=\"c\" name=\"d\" half_height=\"1\" radius=\"1\"><frame name=\"l\"/></cylinder></robot>",
+            &["line 3", "malformed XML"],
+        ),
     ];
     for (text, expected) in cases {
         let message = description_error(text);
@@ -470,17 +548,34 @@ fn derived_mesh_cylinder_holds_every_vertex() {
     let description = derive_description(&urdf, &PackageMap::default(), 0.0).unwrap();
     let cylinder = &description.cylinders[0];
     let link_from_geometry = urdf.collisions[0].link_from_geometry;
-    let mut touches_side = false;
+    let mut boundary_angles = Vec::new();
+    let (mut z_min, mut z_max) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vertices {
         let in_link = link_from_geometry * Point3::new(2.0 * v[0], v[1], 0.5 * v[2]);
         let local = cylinder
             .link_from_cylinder
             .inverse_transform_point(&in_link);
         assert!(cylinder.contains_local(&local, 0.0), "{v:?} outside");
-        touches_side |= (local.x.hypot(local.y) - cylinder.radius).abs() < 1e-6;
+        if local.x.hypot(local.y) > cylinder.radius - 1e-6 {
+            boundary_angles.push(local.y.atan2(local.x));
+        }
+        (z_min, z_max) = (z_min.min(local.z), z_max.max(local.z));
     }
-    assert!(
-        touches_side,
-        "the radius is the smallest that holds the points"
-    );
+    // Smallest circle: the points on it leave no gap of more than half a turn around the centre (the
+    // tolerance covers the float32 rounding of the mesh file).
+    assert!(largest_angular_gap(boundary_angles) <= std::f64::consts::PI + 1e-6);
+    // Smallest height, centred: the points reach both ends.
+    assert!(z_min < -cylinder.half_height + 1e-6 && z_max > cylinder.half_height - 1e-6);
+}
+
+/// The largest angle between consecutive directions around a circle, rad.
+fn largest_angular_gap(mut angles: Vec<f64>) -> f64 {
+    angles.sort_by(f64::total_cmp);
+    let Some((&first, &last)) = angles.first().zip(angles.last()) else {
+        return std::f64::consts::TAU;
+    };
+    angles
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(first + std::f64::consts::TAU - last, f64::max)
 }

@@ -50,7 +50,7 @@ impl RobotDescription {
         .parse()
     }
 
-    /// The description as XML; every number is written so that it reads back bit for bit.
+    /// The description as XML; every number in its shortest form that parses back to the same f64.
     pub fn to_xml(&self) -> String {
         let mut xml = String::from("<?xml version=\"1.0\"?>\n");
         let _ = writeln!(
@@ -132,10 +132,16 @@ impl<'a> DescriptionParser<'a> {
             .count()
     }
 
+    /// An error of the XML reader itself, at the place it reports.
     fn malformed(&self, message: impl ToString) -> RobotError {
+        self.malformed_at(self.reader.error_position(), message)
+    }
+
+    /// A structural error at the event that starts at `byte`.
+    fn malformed_at(&self, byte: u64, message: impl ToString) -> RobotError {
         RobotError::MalformedXml {
             path: self.path.to_path_buf(),
-            line: self.line_at(self.reader.error_position()),
+            line: self.line_at(byte),
             message: message.to_string(),
         }
     }
@@ -154,11 +160,11 @@ impl<'a> DescriptionParser<'a> {
         let line = self.line_at(start_byte);
         let mut attributes = Vec::new();
         for attribute in start.attributes() {
-            let attribute = attribute.map_err(|e| self.malformed(e))?;
+            let attribute = attribute.map_err(|e| self.malformed_at(start_byte, e))?;
             let key = String::from_utf8_lossy(attribute.key.as_ref()).into_owned();
             let value = attribute
                 .unescape_value()
-                .map_err(|e| self.malformed(e))?
+                .map_err(|e| self.malformed_at(start_byte, e))?
                 .into_owned();
             attributes.push((key, value));
         }
@@ -233,6 +239,11 @@ impl<'a> DescriptionParser<'a> {
             match event {
                 Event::Comment(_) | Event::Decl(_) | Event::PI(_) | Event::DocType(_) => {}
                 Event::Text(ref t) if t.iter().all(u8::is_ascii_whitespace) => {}
+                Event::Text(ref t) => {
+                    // Report text where it starts, not where the whitespace before it does.
+                    let leading = t.iter().take_while(|b| b.is_ascii_whitespace()).count();
+                    return Ok((event, start_byte + leading as u64));
+                }
                 event => return Ok((event, start_byte)),
             }
         }
@@ -243,8 +254,10 @@ impl<'a> DescriptionParser<'a> {
         let (start, empty) = match event {
             Event::Start(start) => (start, false),
             Event::Empty(start) => (start, true),
-            Event::Eof => return Err(self.malformed("the file has no <robot> element")),
-            _ => return Err(self.malformed("expected the <robot> element")),
+            Event::Eof => {
+                return Err(self.malformed_at(start_byte, "the file has no <robot> element"))
+            }
+            _ => return Err(self.malformed_at(start_byte, "expected the <robot> element")),
         };
         let mut robot = self.element(&start, start_byte)?;
         if robot.name != "robot" {
@@ -257,7 +270,6 @@ impl<'a> DescriptionParser<'a> {
 
         let mut cylinders = Vec::new();
         let mut names = HashSet::new();
-        let mut ids = HashSet::new();
         if !empty {
             loop {
                 let (event, start_byte) = self.next()?;
@@ -274,7 +286,7 @@ impl<'a> DescriptionParser<'a> {
                     Event::Start(start) => {
                         let element = self.element(&start, start_byte)?;
                         let cylinder = self.cylinder(element, false)?;
-                        self.check_unique(&cylinder, start_byte, &mut names, &mut ids)?;
+                        self.check_unique(&cylinder, start_byte, &mut names)?;
                         cylinders.push(cylinder);
                     }
                     Event::Empty(start) => {
@@ -282,14 +294,20 @@ impl<'a> DescriptionParser<'a> {
                         self.cylinder(element, true)?;
                     }
                     Event::End(_) => break,
-                    Event::Eof => return Err(self.malformed("unexpected end of file in <robot>")),
-                    _ => return Err(self.malformed("unexpected text inside <robot>")),
+                    Event::Eof => {
+                        return Err(
+                            self.malformed_at(start_byte, "unexpected end of file in <robot>")
+                        )
+                    }
+                    _ => {
+                        return Err(self.malformed_at(start_byte, "unexpected text inside <robot>"))
+                    }
                 }
             }
         }
-        match self.next()?.0 {
-            Event::Eof => {}
-            _ => return Err(self.malformed("content after </robot>")),
+        let (event, start_byte) = self.next()?;
+        if !matches!(event, Event::Eof) {
+            return Err(self.malformed_at(start_byte, "content after </robot>"));
         }
         if cylinders.is_empty() {
             return Err(self.element_error(&robot, "the robot has no <cylinder>"));
@@ -307,24 +325,16 @@ impl<'a> DescriptionParser<'a> {
         cylinder: &Cylinder,
         start_byte: u64,
         names: &mut HashSet<String>,
-        ids: &mut HashSet<u32>,
     ) -> Result<(), RobotError> {
-        let duplicate = if !names.insert(cylinder.name.clone()) {
-            Some(format!("a second cylinder is named '{}'", cylinder.name))
-        } else if !ids.insert(cylinder.id) {
-            Some(format!("a second cylinder has id {}", cylinder.id))
-        } else {
-            None
-        };
-        match duplicate {
-            Some(message) => Err(RobotError::Description {
-                path: self.path.to_path_buf(),
-                line: self.line_at(start_byte),
-                element: "cylinder".into(),
-                message,
-            }),
-            None => Ok(()),
+        if names.insert(cylinder.name.clone()) {
+            return Ok(());
         }
+        Err(RobotError::Description {
+            path: self.path.to_path_buf(),
+            line: self.line_at(start_byte),
+            element: "cylinder".into(),
+            message: format!("a second cylinder is named '{}'", cylinder.name),
+        })
     }
 
     fn cylinder(&mut self, mut element: Element, empty: bool) -> Result<Cylinder, RobotError> {
@@ -355,8 +365,12 @@ impl<'a> DescriptionParser<'a> {
                     );
                 }
                 Event::End(_) => break,
-                Event::Eof => return Err(self.malformed("unexpected end of file in <cylinder>")),
-                _ => return Err(self.malformed("unexpected text inside <cylinder>")),
+                Event::Eof => {
+                    return Err(
+                        self.malformed_at(start_byte, "unexpected end of file in <cylinder>")
+                    )
+                }
+                _ => return Err(self.malformed_at(start_byte, "unexpected text inside <cylinder>")),
             };
             let child = self.element(&start, start_byte)?;
             self.cylinder_part(child, &mut parts)?;

@@ -141,15 +141,18 @@ impl RobotModel {
     }
 
     /// Sets joint positions by name, in any order and any subset, as a JointState carries them.
+    /// All or nothing: if any entry is rejected, `positions` is left as it was.
     pub fn set_positions<'a>(
         &self,
         positions: &mut JointPositions,
         named: impl IntoIterator<Item = (&'a str, f64)>,
     ) -> Result<Vec<JointWarning>, JointValueError> {
+        let mut updated = positions.clone();
         let mut warnings = Vec::new();
         for (name, value) in named {
-            warnings.extend(positions.set(&self.tree, name, value)?);
+            warnings.extend(updated.set(&self.tree, name, value)?);
         }
+        *positions = updated;
         Ok(warnings)
     }
 

@@ -32,7 +32,7 @@ pub enum PrimitiveShape {
 #[derive(Clone, Debug, PartialEq)]
 pub enum CollisionGeometry {
     Primitive(PrimitiveShape),
-    /// A mesh file by URI, scaled per axis.
+    /// A mesh file by URI, scaled per axis (a negative scale mirrors).
     Mesh {
         uri: String,
         scale: Vector3<f64>,
@@ -94,6 +94,12 @@ impl UrdfRobot {
             let parent_from_joint = pose(&joint.origin)
                 .map_err(|field| element_error(element.clone(), format!("origin {field}")))?;
             let axis = Vector3::from(joint.axis.xyz.0);
+            // A fixed joint's axis means nothing (exporters write 0 0 0); a moving joint needs one.
+            let axis = if kind == JointKind::Fixed {
+                Vector3::z()
+            } else {
+                axis
+            };
             if !axis.iter().all(|c| c.is_finite()) || axis.norm() < 1e-12 {
                 return Err(element_error(
                     element,
@@ -152,6 +158,16 @@ impl UrdfRobot {
                 let element = format!("link '{}' collision {k}", link.name);
                 let link_from_geometry = pose(&collision.origin)
                     .map_err(|field| element_error(element.clone(), format!("origin {field}")))?;
+                let non_zero = |what: &str, v: f64| {
+                    if v.is_finite() && v != 0.0 {
+                        Ok(v)
+                    } else {
+                        Err(element_error(
+                            element.clone(),
+                            format!("{what} {v} must be a finite non-zero number"),
+                        ))
+                    }
+                };
                 let positive = |what: &str, v: f64| {
                     if v.is_finite() && v > 0.0 {
                         Ok(v)
@@ -194,9 +210,9 @@ impl UrdfRobot {
                         CollisionGeometry::Mesh {
                             uri: filename.clone(),
                             scale: Vector3::new(
-                                positive("mesh scale x", scale[0])?,
-                                positive("mesh scale y", scale[1])?,
-                                positive("mesh scale z", scale[2])?,
+                                non_zero("mesh scale x", scale[0])?,
+                                non_zero("mesh scale y", scale[1])?,
+                                non_zero("mesh scale z", scale[2])?,
                             ),
                         }
                     }
@@ -210,6 +226,12 @@ impl UrdfRobot {
             }
         }
 
+        if robot.links.is_empty() {
+            return Err(RobotError::Urdf {
+                path: path.to_path_buf(),
+                message: "the robot has no <link>".into(),
+            });
+        }
         let links = robot.links.iter().map(|l| l.name.clone()).collect();
         let tree = KinematicTree::new(links, joints).map_err(|e| RobotError::Tree {
             path: path.to_path_buf(),

@@ -50,11 +50,17 @@ def geometry_points(geometry, robot_data, rng):
     raise AssertionError(f"unexpected geometry {geometry}")
 
 
-def inside(points_in_link, cylinder):
-    local = (np.linalg.inv(cylinder["link_from_cylinder"]) @ np.column_stack(
+def in_cylinder_frame(points_in_link, cylinder):
+    return (np.linalg.inv(cylinder["link_from_cylinder"]) @ np.column_stack(
         [points_in_link, np.ones(len(points_in_link))]).T).T[:, :3]
-    radial = np.hypot(local[:, 0], local[:, 1])
-    return radial, np.abs(local[:, 2])
+
+
+def largest_angular_gap(angles):
+    """The largest angle between consecutive directions around the axis, rad."""
+    angles = np.sort(angles)
+    if len(angles) == 0:
+        return 2 * np.pi
+    return float(max(np.max(np.diff(angles), initial=0.0), angles[0] + 2 * np.pi - angles[-1]))
 
 
 @pytest.mark.parametrize("urdf", [
@@ -72,12 +78,18 @@ def test_every_collision_point_inside_its_cylinder(urdf, odt_bin, robot_data, tm
         assert cylinder["link"] == link
         points = geometry_points(geometry, robot_data, rng)
         in_link = (origin @ np.column_stack([points, np.ones(len(points))]).T).T[:, :3]
-        radial, along = inside(in_link, cylinder)
+        local = in_cylinder_frame(in_link, cylinder)
+        radial, along = np.hypot(local[:, 0], local[:, 1]), local[:, 2]
         assert radial.max() <= cylinder["radius"] + INSIDE_TOLERANCE_M, cylinder["name"]
-        assert along.max() <= cylinder["half_height"] + INSIDE_TOLERANCE_M, cylinder["name"]
-        # Tight as well as conservative: the shape touches the cylinder's side and both ends.
-        assert radial.max() >= cylinder["radius"] - 1e-6, cylinder["name"]
+        assert np.abs(along).max() <= cylinder["half_height"] + INSIDE_TOLERANCE_M, cylinder["name"]
+        # Tight as well as conservative. The height: the shape reaches both ends. The radius: the points on the
+        # side leave no gap of more than half a turn around the axis, which holds only for the smallest circle
+        # around the cross-section (the tolerance covers the float32 rounding of mesh files).
+        assert along.min() <= -cylinder["half_height"] + 1e-6, cylinder["name"]
         assert along.max() >= cylinder["half_height"] - 1e-6, cylinder["name"]
+        on_side = radial >= cylinder["radius"] - 1e-6
+        gap = largest_angular_gap(np.arctan2(local[on_side, 1], local[on_side, 0]))
+        assert gap <= np.pi + 1e-5, (cylinder["name"], gap)
         if geometry.cylinder is not None:
             assert cylinder["radius"] == pytest.approx(geometry.cylinder.radius, abs=1e-12)
             assert cylinder["half_height"] == pytest.approx(geometry.cylinder.length / 2, abs=1e-12)

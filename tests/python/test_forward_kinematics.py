@@ -1,11 +1,12 @@
 """Forward kinematics of real robots (example-robot-data) against yourdfpy, an independent URDF implementation."""
 import json
+import zlib
 
 import numpy as np
 import pytest
 import yourdfpy
 
-from conftest import pose_matrix, read_description, rotation_angle, run_odt
+from conftest import pose_matrix, read_description, rotation_angle, rpy_to_matrix, run_odt
 
 ROBOTS = {
     "ur5": "robots/ur_description/urdf/ur5_robot.urdf",
@@ -58,7 +59,7 @@ def test_link_and_cylinder_poses_match_yourdfpy(robot, odt_bin, robot_data):
     name, urdf, description, reference = robot
     root_frame, cylinders = read_description(description)
     assert root_frame == reference.base_link
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
     worst_m, worst_rad = 0.0, 0.0
     for _ in range(CONFIGURATIONS):
         values = random_configuration(reference, rng)
@@ -93,7 +94,6 @@ def test_world_from_root_moves_everything(robot, odt_bin, robot_data):
         odt_bin, "robot", "poses", "--urdf", urdf, "--description", description,
         "-p", f"world_from_root.translation:={translation}", "-p", f"world_from_root.rotation_rpy:={rpy}",
         "-p", "world_frame:=cell", "--joints", joints, "--json").stdout)
-    from conftest import rpy_to_matrix
     world_from_root = np.eye(4)
     world_from_root[:3, :3] = rpy_to_matrix(*rpy)
     world_from_root[:3, 3] = translation

@@ -1,8 +1,9 @@
 <?xml version="1.0"?>
 <!-- Cylinders of the shipped 210 kg-class arm (kr210.urdf), chosen by hand as in the seed paper: one cylinder per
-     moving part, each enclosing its link's housing with a few centimetres to spare: the base and the A1 turret as
-     upright drums, the upper arm along link_2's z, the A3 elbow housing across the arm (axis along y), the forearm
-     along link_4's x, the A5 wrist across it, the flange along the A6 axis. -->
+     moving part, sized to enclose that part's housing: the base and the A1 turret as upright drums, the upper arm
+     along link_2's z, the A3 elbow housing across the arm (axis along y), the forearm along link_4's x, the A5 wrist
+     across it, the flange along the A6 axis. The URDF's collision geometry is these same cylinders, so
+     `odt robot cylinders` on the URDF reproduces this file (a test checks it). -->
 <robot brand="generic" model="6-axis 210 kg class" root_frame="base_link">
   <cylinder id="0" name="base" half_height="0.15" radius="0.45">
     <frame id="0" name="base_link"/>
