@@ -20,22 +20,22 @@ fn stderr(output: &Output) -> String {
 
 const JOINTS: &str = "joint_1=0.3,joint_2=-0.5,joint_3=0.4,joint_4=0.1,joint_5=0.5,joint_6=-0.2";
 
-/// `odt robot poses --json` on the shipped params file at `JOINTS`.
-fn shipped_poses() -> Output {
+/// `odt robot poses --json` on the shipped params file.
+fn shipped_poses(joints: &str) -> Output {
     odt(&[
         "robot",
         "poses",
         "--params-file",
         "config/params.yaml",
         "--joints",
-        JOINTS,
+        joints,
         "--json",
     ])
 }
 
 #[test]
 fn poses_json_has_the_documented_shape() {
-    let output = shipped_poses();
+    let output = shipped_poses(JOINTS);
     assert!(output.status.success(), "{}", stderr(&output));
     let json: Value = serde_json::from_slice(&output.stdout).unwrap();
     let links = json["links"].as_object().unwrap();
@@ -74,15 +74,7 @@ fn poses_json_has_the_documented_shape() {
 
 #[test]
 fn joints_not_given_are_reported_and_null() {
-    let output = odt(&[
-        "robot",
-        "poses",
-        "--params-file",
-        "config/params.yaml",
-        "--joints",
-        "joint_1=0.1",
-        "--json",
-    ]);
+    let output = shipped_poses("joint_1=0.1");
     assert!(output.status.success());
     let json: Value = serde_json::from_slice(&output.stdout).unwrap();
     assert!(json["links"]["link_1"].is_object());
@@ -97,15 +89,7 @@ fn joints_not_given_are_reported_and_null() {
 
 #[test]
 fn limit_violations_warn_but_compute() {
-    let output = odt(&[
-        "robot",
-        "poses",
-        "--params-file",
-        "config/params.yaml",
-        "--joints",
-        "joint_2=1.5",
-        "--json",
-    ]);
+    let output = shipped_poses("joint_2=1.5");
     assert!(output.status.success());
     assert!(stderr(&output).contains("joint 'joint_2': value 1.5 is outside its limits"));
 }
@@ -193,7 +177,7 @@ fn derived_cylinders_are_written_and_read_back() {
     ]);
     assert!(output.status.success(), "{}", stderr(&output));
     let derived: Value = serde_json::from_slice(&output.stdout).unwrap();
-    let shipped: Value = serde_json::from_slice(&shipped_poses().stdout).unwrap();
+    let shipped: Value = serde_json::from_slice(&shipped_poses(JOINTS).stdout).unwrap();
     // The shipped description was chosen as the URDF's collision cylinders: the derived ones coincide.
     let (derived, shipped) = (
         derived["cylinders"].as_array().unwrap(),
