@@ -66,3 +66,13 @@ odt:
           seed: 0
           # Also occupy the inside of a closed mesh (so a cylinder inside a solid sees it). Default false.
           fill: false
+    # The distances: for every cylinder, the minimum distance to the occupied voxels of the map (each voxel a cube
+    # of its own size), certified: never above the true distance, within 1e-9 m of it.
+    distance:
+      # The margin d: a cylinder with no occupied voxel within it is OUT_OF_RANGE (distance +inf), m, >= 0.
+      # Default 0.5.
+      max_distance: 0.5
+      # "search" (default): nearest first over the octree, exact over the whole map; or "bounding_box": the seed
+      # paper's method, only the voxels whose centres lie in the cylinders' bounding box grown by max_distance
+      # (it misses a nearest voxel outside that box). Default "search".
+      method: search

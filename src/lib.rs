@@ -3,6 +3,7 @@
 //! the node, the command line and the benchmarks all call it.
 
 pub mod config;
+pub mod distance;
 pub mod map;
 pub mod mesh;
 pub mod pcd;

@@ -31,6 +31,43 @@ enum Command {
     /// The occupancy map: build it from CAD models, insert depth clouds, inspect map files.
     #[command(subcommand)]
     Map(MapCommand),
+    /// The distance of every cylinder to the map for one set of joint values.
+    Query {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Joint values, `NAME=VALUE,...` in rad or m; cylinders moved by joints not given have
+        /// no pose (NO_POSE).
+        #[arg(long, value_name = "J=V,...", allow_hyphen_values = true)]
+        joints: String,
+        /// Print the fields of `odt_msgs/DistanceArray` as JSON (points as [x, y, z], +inf and
+        /// NaN as null) instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Time the distance engine (search and the paper's bounding_box method) on a peer scenario
+    /// file, its map built from the CAD samples as the peer builds it.
+    Bench {
+        #[command(flatten)]
+        params: ParamsArgs,
+        /// The scenario file (`odt_scenario 1`).
+        #[arg(long, value_name = "FILE")]
+        scenario: PathBuf,
+        /// A resolution to measure, m; repeatable (default: the scenario's).
+        #[arg(long = "resolution", value_name = "M")]
+        resolutions: Vec<f64>,
+        /// The margin d, m (default: the scenario's).
+        #[arg(long, value_name = "D")]
+        margin: Option<f64>,
+        /// Repetitions of each configuration's queries.
+        #[arg(long, default_value_t = 9)]
+        reps: usize,
+        /// Trajectory steps between two consecutive configurations.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+        /// Where to write the results (JSON).
+        #[arg(long, value_name = "OUT")]
+        json: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -244,6 +281,30 @@ fn run(cli: Cli) -> Result<()> {
         Command::Robot(RobotCommand::Cylinders { config, out }) => {
             robot_cylinders(&config.load()?, &out)
         }
+        Command::Query {
+            config,
+            joints,
+            json,
+        } => cli::distance::query(&config.load()?, &parse_joints(&joints)?, json),
+        Command::Bench {
+            params,
+            scenario,
+            resolutions,
+            margin,
+            reps,
+            steps,
+            json,
+        } => cli::distance::bench(
+            &params.load()?,
+            &cli::distance::BenchRequest {
+                scenario: &scenario,
+                resolutions,
+                margin,
+                reps,
+                steps,
+                json: &json,
+            },
+        ),
         Command::Map(MapCommand::Build { params, out }) => cli::map::build(&params.load()?, &out),
         Command::Map(MapCommand::Insert {
             params,
@@ -357,14 +418,7 @@ fn pose_json(pose: &Option<Isometry3<f64>>) -> (Value, Value) {
 fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
     let robot = RobotModel::load(&config.robot)?;
     let mut out = std::io::stdout().lock();
-    let joints = parse_joints(joints)?;
-    let mut positions = robot.unknown_positions();
-    let warnings = robot
-        .set_positions(&mut positions, joints.iter().map(|(n, v)| (n.as_str(), *v)))
-        .context("--joints")?;
-    for warning in &warnings {
-        eprintln!("odt: warning: {warning}");
-    }
+    let positions = cli::joint_positions(&robot, &parse_joints(joints)?)?;
     let placement = robot.place(&positions);
     for (i, (cylinder, pose)) in robot
         .cylinders()

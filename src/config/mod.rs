@@ -10,6 +10,7 @@ use thiserror::Error;
 
 pub use params::{resolve_path, ParamOrigin, ParamReader, ParamValue, Parameters};
 
+use crate::distance::{DistanceQuery, Method};
 use crate::map::{CadMode, CadModel, MapConfig, OccupancyModel, OccupancyParams};
 use crate::robot::{PackageMap, RobotConfig};
 
@@ -35,6 +36,8 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "map.file",
     "map.cad.models",
     "map.self_filter_padding",
+    "distance.max_distance",
+    "distance.method",
 ];
 
 /// The parameters of each CAD model NAME listed in `map.cad.models`, as `map.cad.NAME.<suffix>`.
@@ -82,6 +85,7 @@ pub enum ConfigError {
 pub struct Config {
     pub robot: RobotConfig,
     pub map: MapConfig,
+    pub distance: DistanceQuery,
 }
 
 impl Config {
@@ -106,6 +110,7 @@ impl Config {
         let world_frame = p.non_empty_string("world_frame", "world")?;
         let world_from_root = pose(&mut p, "world_from_root")?;
         let map = map_config(&mut p)?;
+        let distance = distance_query(&mut p)?;
         let mut known: Vec<String> = KNOWN_PARAMETERS.iter().map(|s| s.to_string()).collect();
         for model in &map.cad_models {
             for suffix in CAD_MODEL_PARAMETERS {
@@ -124,8 +129,19 @@ impl Config {
                 world_from_root,
             },
             map,
+            distance,
         })
     }
+}
+
+fn distance_query(p: &mut ParamReader) -> Result<DistanceQuery, ConfigError> {
+    let max_distance = p.double_at_least("distance.max_distance", 0.5, 0.0)?;
+    let names = [Method::Search.name(), Method::BoundingBox.name()];
+    let method = p.choice("distance.method", Method::Search.name(), &names)?;
+    Ok(DistanceQuery {
+        max_distance,
+        method: Method::from_name(&method).unwrap_or_default(),
+    })
 }
 
 /// A pose given as `PREFIX.translation` (m) and `PREFIX.rotation_rpy` (rad).

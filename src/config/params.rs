@@ -418,6 +418,25 @@ impl ParamReader {
         }
     }
 
+    /// One of `choices` (a string).
+    pub fn choice(
+        &mut self,
+        name: &str,
+        default: &str,
+        choices: &[&str],
+    ) -> Result<String, ConfigError> {
+        let origin = self.values.get(name).map(|(_, o)| o.clone());
+        let value = self.string(name, default)?;
+        match origin {
+            Some(origin) if !choices.contains(&value.as_str()) => Err(ConfigError::Value {
+                name: name.to_string(),
+                origin,
+                message: format!("'{value}' is not one of {}", choices.join(", ")),
+            }),
+            _ => Ok(value),
+        }
+    }
+
     /// A string that is not empty.
     pub fn non_empty_string(&mut self, name: &str, default: &str) -> Result<String, ConfigError> {
         let origin = self.values.get(name).map(|(_, o)| o.clone());

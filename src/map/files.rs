@@ -463,6 +463,9 @@ fn read_full_tree(reader: &mut Reader) -> Result<Octree, String> {
     let mut tree = Octree::new();
     let root = tree.root_slot();
     node(&mut tree, root, 0, reader)?;
+    // The file's inner values stand unless one is below a child's: searches rely on a node's
+    // value bounding the leaves below it.
+    tree.raise_inner_values();
     Ok(tree)
 }
 

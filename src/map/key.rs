@@ -137,8 +137,9 @@ impl Grid {
             } else if depth == 0 {
                 0.0
             } else {
-                let cells = f64::from(1u32 << (TREE_DEPTH - depth));
-                (((f64::from(k) - KEY_OFFSET as f64) / cells).floor() + 0.5) * self.node_size(depth)
+                // floor((k - 32768) / 2^(16 - depth)) as an arithmetic shift: the same value.
+                let index = (i32::from(k) - KEY_OFFSET as i32) >> (TREE_DEPTH - depth);
+                (f64::from(index) + 0.5) * self.node_size(depth)
             }
         };
         Point3::new(axis(key.0[0]), axis(key.0[1]), axis(key.0[2]))

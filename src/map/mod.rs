@@ -24,7 +24,7 @@ pub use key::{Grid, Key, TREE_DEPTH};
 pub use occupancy::{log_odds, OccupancyModel, OccupancyParams};
 
 use cells::{BrickMap, HitCounts};
-use octree::{BrickUpdate, KeyBox, Octree};
+use octree::{BrickUpdate, KeyBox, NodeRef, Octree};
 
 /// A map that cannot be made, read or written; names the file or the parameter.
 #[derive(Debug, Error)]
@@ -86,6 +86,25 @@ impl Voxel {
             max: self.center + half,
         }
     }
+}
+
+/// The part of the tree a search may look at (the cells a box overlaps).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SearchRegion(KeyBox);
+
+/// A cube of the map that may hold occupied leaves, for searches that walk the tree from the
+/// root: an occupied leaf, or an inner node whose value says a leaf below may be occupied.
+/// Every inner node's value is at least the maximum of its children's (OctoMap's rule, kept by
+/// every update and restored when a file is read), so no occupied leaf hides below a node that
+/// is not offered.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapNode {
+    node: NodeRef,
+    pub center: Point3<f64>,
+    /// Edge of the cube, m.
+    pub size: f64,
+    /// An occupied leaf: a voxel.
+    pub is_leaf: bool,
 }
 
 /// Counts and sizes of a map (what `odt map info` prints).
@@ -294,6 +313,80 @@ impl OccupancyMap {
                 visit(v)
             }
         });
+    }
+
+    /// Where a search may look: the cells a box overlaps. `None` when the box misses the tree.
+    pub fn search_region(&self, region: &Aabb) -> Option<SearchRegion> {
+        self.key_box(region).map(SearchRegion)
+    }
+
+    /// A search's first node within `region`: the deepest node below which lie all the leaves
+    /// that overlap the region and may be occupied (walking down from the root while a single
+    /// child holds them). `None` when no such leaf exists.
+    pub fn occupied_start(&self, region: &SearchRegion) -> Option<MapNode> {
+        let mut node = self.tree.root_node()?;
+        let (value, mut is_leaf) = self.tree.node(&node);
+        if !self.model.is_occupied(value) || !region.0.overlaps(node.min_key, Octree::cells(&node))
+        {
+            return None;
+        }
+        while !is_leaf {
+            let mut only = None;
+            let mut count = 0;
+            self.tree.for_each_child(&node, |child, value, leaf| {
+                if self.model.is_occupied(value)
+                    && region.0.overlaps(child.min_key, Octree::cells(&child))
+                {
+                    count += 1;
+                    only = Some((child, leaf));
+                }
+            });
+            match (count, only) {
+                (0, _) => return None,
+                (1, Some((child, leaf))) => (node, is_leaf) = (child, leaf),
+                _ => break,
+            }
+        }
+        Some(self.map_node(node, is_leaf))
+    }
+
+    /// Calls `visit` with each child of `node` within `region` that is an occupied leaf or may
+    /// hold one.
+    pub fn occupied_children(
+        &self,
+        node: &MapNode,
+        region: &SearchRegion,
+        mut visit: impl FnMut(MapNode),
+    ) {
+        self.tree
+            .for_each_child(&node.node, |child, value, is_leaf| {
+                if self.model.is_occupied(value)
+                    && region.0.overlaps(child.min_key, Octree::cells(&child))
+                {
+                    visit(self.map_node(child, is_leaf));
+                }
+            });
+    }
+
+    /// The voxel of an occupied leaf met by a search.
+    pub fn voxel(&self, node: &MapNode) -> Voxel {
+        let (log_odds, _) = self.tree.node(&node.node);
+        Voxel {
+            center: node.center,
+            size: node.size,
+            depth: node.node.depth,
+            log_odds,
+            min_key: node.node.min_key,
+        }
+    }
+
+    fn map_node(&self, node: NodeRef, is_leaf: bool) -> MapNode {
+        MapNode {
+            node,
+            center: self.grid.node_center(node.min_key, node.depth),
+            size: self.grid.node_size(node.depth),
+            is_leaf,
+        }
     }
 
     /// The keys of the cells a box overlaps, clipped to the tree; `None` when it misses the tree.

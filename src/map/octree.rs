@@ -65,7 +65,7 @@ pub struct KeyBox {
 }
 
 impl KeyBox {
-    fn overlaps(&self, min: Key, cells: u32) -> bool {
+    pub(crate) fn overlaps(&self, min: Key, cells: u32) -> bool {
         (0..3).all(|a| {
             let lo = u32::from(min.0[a]);
             let hi = lo + cells - 1;
@@ -101,10 +101,53 @@ fn child_min_key(min: Key, child: usize, half: u32) -> Key {
     ])
 }
 
+/// A node reached by walking down from the root: its slot, lowest cell and depth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NodeRef {
+    slot: u32,
+    pub min_key: Key,
+    pub depth: u8,
+}
+
+/// Eight sibling slots, one cache line: a node's children are read together.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+struct Block([Node; 8]);
+
+/// The node slots, eight to a block; slot `s` is entry `s % 8` of block `s / 8`. The root is
+/// slot 0, alone in block 0, so that every block of children starts a cache line.
+#[derive(Clone, Debug)]
+struct Arena(Vec<Block>);
+
+impl std::ops::Index<usize> for Arena {
+    type Output = Node;
+
+    fn index(&self, slot: usize) -> &Node {
+        &self.0[slot / 8].0[slot % 8]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Arena {
+    fn index_mut(&mut self, slot: usize) -> &mut Node {
+        &mut self.0[slot / 8].0[slot % 8]
+    }
+}
+
+impl Arena {
+    /// The eight nodes of the block whose first slot is `first`.
+    fn block(&self, first: usize) -> &[Node; 8] {
+        &self.0[first / 8].0
+    }
+
+    fn block_mut(&mut self, first: usize) -> &mut [Node; 8] {
+        &mut self.0[first / 8].0
+    }
+}
+
 /// The octree itself; the map wraps it with its grid and occupancy model.
 #[derive(Clone, Debug)]
 pub struct Octree {
-    nodes: Vec<Node>,
+    nodes: Arena,
     free_blocks: Vec<u32>,
 }
 
@@ -117,7 +160,7 @@ impl Default for Octree {
 impl Octree {
     pub fn new() -> Self {
         Self {
-            nodes: vec![ABSENT_NODE],
+            nodes: Arena(vec![Block([ABSENT_NODE; 8])]),
             free_blocks: Vec::new(),
         }
     }
@@ -133,12 +176,12 @@ impl Octree {
     fn allocate_block(&mut self, fill: Node) -> u32 {
         match self.free_blocks.pop() {
             Some(block) => {
-                self.nodes[block as usize..block as usize + 8].fill(fill);
+                self.nodes.block_mut(block as usize).fill(fill);
                 block
             }
             None => {
-                let block = self.nodes.len() as u32;
-                self.nodes.extend_from_slice(&[fill; 8]);
+                let block = (8 * self.nodes.0.len()) as u32;
+                self.nodes.0.push(Block([fill; 8]));
                 block
             }
         }
@@ -315,7 +358,7 @@ impl Octree {
         if block == LEAF || block == ABSENT {
             return;
         }
-        let children = &self.nodes[block as usize..block as usize + 8];
+        let children = self.nodes.block(block as usize);
         let first = children[0];
         if first.children == LEAF
             && children
@@ -408,10 +451,7 @@ impl Octree {
                 }
             }
         }
-        if self.nodes[block..block + 8]
-            .iter()
-            .all(|c| c.children == ABSENT)
-        {
+        if self.nodes.block(block).iter().all(|c| c.children == ABSENT) {
             self.free_blocks.push(block as u32);
             self.nodes[slot].children = LEAF;
             return true;
@@ -439,14 +479,86 @@ impl Octree {
 
     /// Bytes of node storage in use: the root and every live block of eight children.
     pub fn bytes_used(&self) -> usize {
-        let blocks = (self.nodes.len() - 1) / 8 - self.free_blocks.len();
+        let blocks = self.nodes.0.len() - 1 - self.free_blocks.len();
         (1 + 8 * blocks) * std::mem::size_of::<Node>()
     }
 
     /// Bytes the tree has allocated (including freed blocks kept for reuse and spare capacity).
     pub fn bytes_allocated(&self) -> usize {
-        self.nodes.capacity() * std::mem::size_of::<Node>()
+        self.nodes.0.capacity() * std::mem::size_of::<Block>()
             + self.free_blocks.capacity() * std::mem::size_of::<u32>()
+    }
+
+    /// The root, when the tree has one.
+    pub fn root_node(&self) -> Option<NodeRef> {
+        (!self.is_empty()).then_some(NodeRef {
+            slot: ROOT as u32,
+            min_key: Key([0; 3]),
+            depth: 0,
+        })
+    }
+
+    /// The value of a node and whether it is a leaf.
+    pub fn node(&self, node: &NodeRef) -> (f32, bool) {
+        let n = self.nodes[node.slot as usize];
+        (n.log_odds, n.children == LEAF)
+    }
+
+    /// The number of cells along an edge of a node.
+    pub fn cells(node: &NodeRef) -> u32 {
+        1 << (TREE_DEPTH - node.depth)
+    }
+
+    /// Calls `visit` with each existing child of an inner node, its value and whether it is a leaf.
+    pub fn for_each_child(&self, node: &NodeRef, mut visit: impl FnMut(NodeRef, f32, bool)) {
+        let block = self.nodes[node.slot as usize].children;
+        if block == LEAF || block == ABSENT {
+            return;
+        }
+        let half = 1u32 << (TREE_DEPTH - node.depth - 1);
+        for child in 0..8 {
+            let slot = block + child as u32;
+            let n = self.nodes[slot as usize];
+            if n.children != ABSENT {
+                let child = NodeRef {
+                    slot,
+                    min_key: child_min_key(node.min_key, child, half),
+                    depth: node.depth + 1,
+                };
+                visit(child, n.log_odds, n.children == LEAF);
+            }
+        }
+    }
+
+    /// Raises every inner node whose value is below one of its children's to their maximum, so
+    /// that a node's value bounds every leaf below it (the rule OctoMap's `updateInnerOccupancy`
+    /// restores; a tree saved from lazy updates can break it). Returns how many nodes it raised.
+    pub fn raise_inner_values(&mut self) -> usize {
+        fn raise(tree: &mut Octree, slot: usize, raised: &mut usize) -> f32 {
+            let node = tree.nodes[slot];
+            if node.children == LEAF || node.children == ABSENT {
+                return node.log_odds;
+            }
+            let mut max = -f32::MAX;
+            let mut any = false;
+            for child in 0..8 {
+                let c = node.children as usize + child;
+                if tree.nodes[c].children != ABSENT {
+                    max = max.max(raise(tree, c, raised));
+                    any = true;
+                }
+            }
+            if any && node.log_odds < max {
+                tree.nodes[slot].log_odds = max;
+                *raised += 1;
+            }
+            tree.nodes[slot].log_odds
+        }
+        let mut raised = 0;
+        if !self.is_empty() {
+            raise(self, ROOT, &mut raised);
+        }
+        raised
     }
 
     /// The root's node, for the file writers.
@@ -513,7 +625,9 @@ impl Octree {
             return;
         }
         let block = block as usize;
-        self.nodes[slot as usize].log_odds = self.nodes[block..block + 8]
+        self.nodes[slot as usize].log_odds = self
+            .nodes
+            .block(block)
             .iter()
             .filter(|c| c.children != ABSENT)
             .map(|c| c.log_odds)

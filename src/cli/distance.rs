@@ -1,0 +1,407 @@
+//! `odt query` and `odt bench`: distances for one configuration, and the distance engine timed
+//! against the paper's method on a peer scenario.
+
+use std::io::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use nalgebra::{Isometry3, Point3, Translation3};
+use serde_json::{json, Value};
+
+use odt::config::Config;
+use odt::distance::{
+    CylinderDistance, DistanceQuery, DistanceReport, Method, PlacedCylinder, Status,
+};
+use odt::map::OccupancyMap;
+use odt::robot::RobotModel;
+use odt::scenario::{Scenario, ScenarioConfig};
+
+/// A number as JSON; +inf and NaN (which JSON lacks) as `null`.
+fn number(value: f64) -> Value {
+    if value.is_finite() {
+        json!(value)
+    } else {
+        Value::Null
+    }
+}
+
+fn point(p: Option<Point3<f64>>) -> Value {
+    match p {
+        Some(p) => json!([number(p.x), number(p.y), number(p.z)]),
+        None => json!([Value::Null, Value::Null, Value::Null]),
+    }
+}
+
+/// `odt query`: the distances of every cylinder for one set of joint values, printed as the
+/// fields of `odt_msgs/DistanceArray` (`--json`) or as a table.
+pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result<()> {
+    let robot = RobotModel::load(&config.robot)?;
+    let positions = super::joint_positions(&robot, joints)?;
+    let (map, reports) = OccupancyMap::from_config(&config.map, &mut |_, _, _| {})?;
+    for warning in reports.iter().flat_map(|r| &r.warnings) {
+        eprintln!("odt: warning: {warning}");
+    }
+    let placement = robot.place(&positions);
+    let cylinders = PlacedCylinder::place_all(robot.cylinders(), &placement);
+    let started = Instant::now();
+    let report = config.distance.run(&map, &cylinders);
+    let latency = started.elapsed().as_secs_f64();
+    let closest = report.closest();
+    let mut out = std::io::stdout().lock();
+    if as_json {
+        let entries: Vec<Value> = robot
+            .cylinders()
+            .iter()
+            .zip(&report.cylinders)
+            .map(|(cylinder, result)| {
+                let closest = result.closest;
+                json!({
+                    "cylinder": cylinder.name,
+                    "link": cylinder.link,
+                    "status": result.status as u8,
+                    "distance": number(result.distance),
+                    "in_collision": result.in_collision,
+                    "cylinder_point": point(closest.map(|c| c.cylinder_point)),
+                    "obstacle_point": point(closest.map(|c| c.obstacle_point)),
+                    "voxel_center": point(closest.map(|c| c.voxel_center)),
+                    "voxel_size": number(closest.map_or(f64::NAN, |c| c.voxel_size)),
+                })
+            })
+            .collect();
+        let document = json!({
+            "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": robot.world_frame},
+            "cylinders": entries,
+            "min_distance": number(closest.map_or(f64::INFINITY, |(_, d)| d)),
+            "closest_cylinder": closest.map_or(String::new(), |(i, _)| robot.cylinders()[i].name.clone()),
+            "max_distance": config.distance.max_distance,
+            "voxels_in_region": report.voxels_in_region,
+            "map_revision": 1,
+            "latency": latency,
+        });
+        writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "{} {}: distances within {} m ({}), frame '{}', {:.3} ms",
+        robot.brand,
+        robot.model,
+        config.distance.max_distance,
+        config.distance.method.name(),
+        robot.world_frame,
+        latency * 1e3
+    )?;
+    writeln!(
+        out,
+        "{:<20} {:<13} {:>10}  {:>30}",
+        "cylinder", "status", "distance", "nearest voxel centre (m)"
+    )?;
+    for (i, (cylinder, result)) in robot.cylinders().iter().zip(&report.cylinders).enumerate() {
+        let marker = if closest.is_some_and(|(c, _)| c == i) {
+            " <- closest"
+        } else {
+            ""
+        };
+        let voxel = match result.closest {
+            Some(c) => format!(
+                "{:>9.4} {:>9.4} {:>9.4}",
+                c.voxel_center.x, c.voxel_center.y, c.voxel_center.z
+            ),
+            None => String::new(),
+        };
+        writeln!(
+            out,
+            "{:<20} {:<13} {:>10.6}  {:>30}{}{marker}",
+            cylinder.name,
+            result.status.name(),
+            result.distance,
+            voxel,
+            if result.in_collision {
+                " IN COLLISION"
+            } else {
+                ""
+            }
+        )?;
+    }
+    Ok(())
+}
+
+/// What `odt bench` measures.
+pub struct BenchRequest<'a> {
+    pub scenario: &'a Path,
+    /// Resolutions to measure; the scenario's when empty.
+    pub resolutions: Vec<f64>,
+    /// The margin; the scenario's when `None`.
+    pub margin: Option<f64>,
+    pub reps: usize,
+    /// Steps of the trajectory between two consecutive configurations.
+    pub steps: usize,
+    pub json: &'a Path,
+}
+
+fn median(values: &[f64]) -> f64 {
+    percentile(values, 0.5)
+}
+
+/// The `p` quantile (nearest rank) of `values`.
+fn percentile(values: &[f64], p: f64) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[rank - 1]
+}
+
+fn placed(config: &ScenarioConfig) -> Vec<Option<PlacedCylinder>> {
+    config
+        .cylinders
+        .iter()
+        .map(|c| {
+            Some(PlacedCylinder {
+                radius: c.radius,
+                half_height: c.half_height,
+                world_from_cylinder: c.world_from_cylinder,
+            })
+        })
+        .collect()
+}
+
+/// Runs a query and returns it with its time, ms.
+fn timed(
+    query: &DistanceQuery,
+    map: &OccupancyMap,
+    cylinders: &[Option<PlacedCylinder>],
+) -> (DistanceReport, f64) {
+    let started = Instant::now();
+    let report = query.run(map, cylinders);
+    (report, started.elapsed().as_secs_f64() * 1e3)
+}
+
+/// Two results agree when their distances (+inf out of range) are within this, m.
+const AGREEMENT: f64 = 1e-9;
+
+fn effective(result: &CylinderDistance) -> f64 {
+    match result.status {
+        Status::Ok => result.distance,
+        _ => f64::INFINITY,
+    }
+}
+
+/// Where the two methods differ on a cylinder whose nearest voxel the paper's box holds (where
+/// they must agree); `Ok(misses)` counts the cylinders whose nearest voxel lies outside the box.
+fn compare(
+    query: &DistanceQuery,
+    cylinders: &[Option<PlacedCylinder>],
+    search: &DistanceReport,
+    bounding_box: &DistanceReport,
+) -> std::result::Result<usize, String> {
+    let region = query.paper_box(cylinders);
+    let mut misses = 0;
+    for (i, (s, b)) in search
+        .cylinders
+        .iter()
+        .zip(&bounding_box.cylinders)
+        .enumerate()
+    {
+        let (ds, db) = (effective(s), effective(b));
+        if ds == db || (ds - db).abs() <= AGREEMENT {
+            continue;
+        }
+        let in_box = match (&region, &s.closest) {
+            (Some(r), Some(c)) => {
+                (0..3).all(|a| r.min[a] <= c.voxel_center[a] && c.voxel_center[a] <= r.max[a])
+            }
+            _ => false,
+        };
+        if in_box || db < ds - AGREEMENT {
+            return Err(format!(
+                "cylinder {i}: search {ds} m, bounding_box {db} m (the box holds the search's \
+                 voxel: {in_box})"
+            ));
+        }
+        misses += 1;
+    }
+    Ok(misses)
+}
+
+fn cylinder_json(result: &CylinderDistance) -> Value {
+    json!({
+        "status": result.status.name(),
+        "distance": number(result.distance),
+        "voxel_center": point(result.closest.map(|c| c.voxel_center)),
+        "voxel_size": number(result.closest.map_or(f64::NAN, |c| c.voxel_size)),
+        "in_collision": result.in_collision,
+    })
+}
+
+/// A smooth motion through the scenario's configurations and back to the first: every
+/// cylinder's pose eased (cosine) from one configuration to the next, `steps` per segment.
+fn trajectory(configs: &[ScenarioConfig], steps: usize) -> Vec<Vec<Option<PlacedCylinder>>> {
+    let mut poses = Vec::new();
+    for (k, from) in configs.iter().enumerate() {
+        let to = &configs[(k + 1) % configs.len()];
+        for step in 0..steps {
+            let t = step as f64 / steps as f64;
+            let eased = 0.5 - 0.5 * (std::f64::consts::PI * t).cos();
+            let cylinders = from
+                .cylinders
+                .iter()
+                .zip(&to.cylinders)
+                .map(|(a, b)| {
+                    let (pa, pb) = (&a.world_from_cylinder, &b.world_from_cylinder);
+                    let translation = pa.translation.vector.lerp(&pb.translation.vector, eased);
+                    let rotation = pa
+                        .rotation
+                        .try_slerp(&pb.rotation, eased, 1e-12)
+                        .unwrap_or(pa.rotation);
+                    Some(PlacedCylinder {
+                        radius: a.radius,
+                        half_height: a.half_height,
+                        world_from_cylinder: Isometry3::from_parts(
+                            Translation3::from(translation),
+                            rotation,
+                        ),
+                    })
+                })
+                .collect();
+            poses.push(cylinders);
+        }
+    }
+    poses
+}
+
+/// `odt bench`: both methods on every configuration of a peer scenario (the map built from the
+/// CAD samples as the peer builds it), medians over the repetitions, and a trajectory.
+pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
+    let scenario = Scenario::read(request.scenario)?;
+    let resolutions = if request.resolutions.is_empty() {
+        scenario.resolutions.clone()
+    } else {
+        request.resolutions.clone()
+    };
+    let margin = request.margin.unwrap_or(scenario.margin);
+    if !(margin.is_finite() && margin >= 0.0) {
+        bail!("--margin must be a finite number of metres >= 0, got {margin}");
+    }
+    let reps = request.reps.max(1);
+    let search = DistanceQuery {
+        max_distance: margin,
+        method: Method::Search,
+    };
+    let bounding_box = DistanceQuery {
+        method: Method::BoundingBox,
+        ..search
+    };
+    let cad: Vec<Point3<f32>> = scenario
+        .cad_points
+        .iter()
+        .map(|p| Point3::new(p.x as f32, p.y as f32, p.z as f32))
+        .collect();
+    let motion = trajectory(&scenario.configs, request.steps.max(1));
+    let mut out = std::io::stdout().lock();
+    let mut results = Vec::new();
+    for &resolution in &resolutions {
+        let mut map = OccupancyMap::new(resolution, config.map.occupancy)?;
+        map.insert_point_hits(&cad, false);
+        let occupied_leaves = map.stats().occupied_leaves;
+        writeln!(
+            out,
+            "resolution {resolution} m, margin {margin} m: {occupied_leaves} occupied leaves"
+        )?;
+        writeln!(
+            out,
+            "  {:<16} {:>8} {:>9} {:>14} {:>16} {:>8}",
+            "config", "in box", "reached", "search ms", "bounding_box ms", "ratio"
+        )?;
+        let mut configs = Vec::new();
+        for scenario_config in &scenario.configs {
+            let cylinders = placed(scenario_config);
+            let (mut t_search, mut t_box) = (Vec::new(), Vec::new());
+            let mut last = None;
+            for _ in 0..reps {
+                let (s, ts) = timed(&search, &map, &cylinders);
+                let (b, tb) = timed(&bounding_box, &map, &cylinders);
+                t_search.push(ts);
+                t_box.push(tb);
+                last = Some((s, b));
+            }
+            let Some((s, b)) = last else { continue };
+            let misses = compare(&search, &cylinders, &s, &b).map_err(|e| {
+                anyhow::anyhow!(
+                    "the methods disagree at {resolution} m on '{}': {e}",
+                    scenario_config.name
+                )
+            })?;
+            let (ms, mb) = (median(&t_search), median(&t_box));
+            writeln!(
+                out,
+                "  {:<16} {:>8} {:>9} {:>14.4} {:>16.3} {:>7.0}x",
+                scenario_config.name,
+                b.voxels_in_region,
+                s.voxels_in_region,
+                ms,
+                mb,
+                mb / ms
+            )?;
+            configs.push(json!({
+                "name": scenario_config.name,
+                "voxels_in_box": b.voxels_in_region,
+                "voxels_reached": s.voxels_in_region,
+                "t_search_ms": ms,
+                "t_bounding_box_ms": mb,
+                "t_search_p99_ms": percentile(&t_search, 0.99),
+                "t_bounding_box_p99_ms": percentile(&t_box, 0.99),
+                "box_misses": misses,
+                "cylinders": s.cylinders.iter().map(cylinder_json).collect::<Vec<_>>(),
+            }));
+        }
+        let (mut t_search, mut t_box) = (Vec::new(), Vec::new());
+        let mut misses = 0;
+        for (step, cylinders) in motion.iter().enumerate() {
+            let (s, ts) = timed(&search, &map, cylinders);
+            let (b, tb) = timed(&bounding_box, &map, cylinders);
+            t_search.push(ts);
+            t_box.push(tb);
+            misses += compare(&search, cylinders, &s, &b).map_err(|e| {
+                anyhow::anyhow!(
+                    "the methods disagree at {resolution} m on trajectory step {step}: {e}"
+                )
+            })?;
+        }
+        let trajectory = json!({
+            "steps": motion.len(),
+            "t_search_p50_ms": percentile(&t_search, 0.5),
+            "t_search_p99_ms": percentile(&t_search, 0.99),
+            "t_bounding_box_p50_ms": percentile(&t_box, 0.5),
+            "t_bounding_box_p99_ms": percentile(&t_box, 0.99),
+            "box_misses": misses,
+        });
+        writeln!(
+            out,
+            "  trajectory, {} steps: search p50 {:.4} ms p99 {:.4} ms; bounding_box p50 {:.3} ms p99 {:.3} ms",
+            motion.len(),
+            percentile(&t_search, 0.5),
+            percentile(&t_search, 0.99),
+            percentile(&t_box, 0.5),
+            percentile(&t_box, 0.99),
+        )?;
+        results.push(json!({
+            "res": resolution,
+            "occupied_leaves": occupied_leaves,
+            "configs": configs,
+            "trajectory": trajectory,
+        }));
+    }
+    let document = json!({
+        "scenario": request.scenario.display().to_string(),
+        "margin": margin,
+        "reps": reps,
+        "resolutions": results,
+    });
+    std::fs::write(request.json, serde_json::to_string_pretty(&document)?)
+        .with_context(|| format!("cannot write {}", request.json.display()))?;
+    Ok(())
+}

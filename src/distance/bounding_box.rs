@@ -1,0 +1,76 @@
+//! The seed paper's Algorithm 1: the axis-aligned box of all cylinders grown by the margin, the
+//! occupied voxels whose centres lie in it, the narrow phase of every cylinder against each.
+
+use nalgebra::Vector3;
+
+use crate::map::{Aabb, OccupancyMap, Voxel};
+
+use super::narrow::{cylinder_bounds, Bound, NarrowCylinder};
+use super::{Nearest, PlacedCylinder};
+
+pub(super) fn paper_box(cylinders: &[Option<PlacedCylinder>], margin: f64) -> Option<Aabb> {
+    let mut bounds: Option<Aabb> = None;
+    for (min, max) in cylinders.iter().flatten().map(cylinder_bounds) {
+        bounds = Some(match bounds {
+            None => Aabb { min, max },
+            Some(b) => Aabb {
+                min: b.min.inf(&min),
+                max: b.max.sup(&max),
+            },
+        });
+    }
+    let grow = Vector3::repeat(margin);
+    bounds.map(|b| Aabb {
+        min: b.min - grow,
+        max: b.max + grow,
+    })
+}
+
+fn contains(region: &Aabb, voxel: &Voxel) -> bool {
+    (0..3).all(|a| region.min[a] <= voxel.center[a] && voxel.center[a] <= region.max[a])
+}
+
+pub(super) fn nearest(
+    map: &OccupancyMap,
+    cylinders: &[Option<PlacedCylinder>],
+    prepared: &[Option<NarrowCylinder>],
+    margin: f64,
+) -> (Vec<Option<Nearest>>, usize) {
+    let mut in_box = Vec::new();
+    if let Some(region) = paper_box(cylinders, margin) {
+        map.for_each_occupied(Some(&region), |voxel| {
+            if contains(&region, &voxel) {
+                in_box.push(voxel);
+            }
+        });
+    }
+    let nearest = prepared
+        .iter()
+        .map(|cylinder| {
+            let cylinder = cylinder.as_ref()?;
+            let mut best: Option<Nearest> = None;
+            for voxel in &in_box {
+                // The paper runs the narrow phase to the end on every voxel; only a pair that
+                // can beat the best so far is certified.
+                let bound = match &best {
+                    None => Bound {
+                        limit: f64::INFINITY,
+                        inclusive: true,
+                    },
+                    Some(b) => Bound {
+                        limit: b.pair.distance,
+                        inclusive: false,
+                    },
+                };
+                if let Some(pair) = cylinder.pair(&voxel.center, voxel.size, f64::INFINITY, bound) {
+                    best = Some(Nearest {
+                        pair,
+                        voxel: *voxel,
+                    });
+                }
+            }
+            best
+        })
+        .collect();
+    (nearest, in_box.len())
+}

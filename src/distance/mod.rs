@@ -1,0 +1,220 @@
+//! How far apart the robot and the world are: for every cylinder at its pose, the minimum
+//! distance to the occupied voxels of the map (each a cube of its own size) within a margin,
+//! with the closest points.
+//!
+//! Two methods give one answer. `BoundingBox` is the seed paper's Algorithm 1: the occupied
+//! voxels whose centres lie in the cylinders' bounding box grown by the margin, the narrow phase
+//! against each. `Search` walks the octree nearest first and never runs the narrow phase on a
+//! node that cannot beat the best distance found so far. Every distance is certified: never
+//! above the true distance, and at most `narrow::SETTLED_GAP` below it.
+
+mod bounding_box;
+mod narrow;
+mod search;
+
+use nalgebra::{Isometry3, Point3};
+
+use crate::map::{Aabb, OccupancyMap, Voxel};
+use crate::robot::{Cylinder, Placement};
+
+use narrow::NarrowCylinder;
+
+/// A solid cylinder at its world pose: axis along its local z, spanning [-half_height,
+/// half_height], m.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlacedCylinder {
+    pub radius: f64,
+    pub half_height: f64,
+    pub world_from_cylinder: Isometry3<f64>,
+}
+
+impl PlacedCylinder {
+    /// The robot's cylinders where a placement puts them; `None` for those without a pose.
+    pub fn place_all(cylinders: &[Cylinder], placement: &Placement) -> Vec<Option<Self>> {
+        cylinders
+            .iter()
+            .zip(&placement.world_from_cylinder)
+            .map(|(cylinder, pose)| {
+                pose.map(|world_from_cylinder| Self {
+                    radius: cylinder.radius,
+                    half_height: cylinder.half_height,
+                    world_from_cylinder,
+                })
+            })
+            .collect()
+    }
+}
+
+/// How the voxels are found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Nearest first over the octree, exact over the whole map (the default).
+    #[default]
+    Search,
+    /// The seed paper's method: only the voxels whose centres lie in the cylinders' bounding box
+    /// grown by the margin.
+    BoundingBox,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Search => "search",
+            Method::BoundingBox => "bounding_box",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "search" => Some(Method::Search),
+            "bounding_box" => Some(Method::BoundingBox),
+            _ => None,
+        }
+    }
+}
+
+/// What a distance query asks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DistanceQuery {
+    /// The margin d: obstacles farther than this are out of range, m, >= 0.
+    pub max_distance: f64,
+    pub method: Method,
+}
+
+/// The state of one cylinder's result (the values of `odt_msgs/CylinderDistance.status`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    Ok = 0,
+    /// No occupied voxel within `max_distance`.
+    OutOfRange = 1,
+    /// A joint the cylinder depends on has never been received.
+    NoPose = 2,
+    /// There is no map yet.
+    NoMap = 3,
+}
+
+impl Status {
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "OK",
+            Status::OutOfRange => "OUT_OF_RANGE",
+            Status::NoPose => "NO_POSE",
+            Status::NoMap => "NO_MAP",
+        }
+    }
+}
+
+/// The nearest voxel of a cylinder and the closest points, world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClosestPair {
+    pub cylinder_point: Point3<f64>,
+    pub obstacle_point: Point3<f64>,
+    pub voxel_center: Point3<f64>,
+    /// Edge of the voxel, m.
+    pub voxel_size: f64,
+}
+
+/// One cylinder's result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CylinderDistance {
+    pub status: Status,
+    /// m; +inf when out of range, NaN without a pose or a map, 0 in collision.
+    pub distance: f64,
+    /// The cylinder touches or overlaps its nearest voxel.
+    pub in_collision: bool,
+    /// Present exactly when the status is OK.
+    pub closest: Option<ClosestPair>,
+}
+
+impl CylinderDistance {
+    fn without(status: Status) -> Self {
+        let distance = match status {
+            Status::OutOfRange => f64::INFINITY,
+            _ => f64::NAN,
+        };
+        Self {
+            status,
+            distance,
+            in_collision: false,
+            closest: None,
+        }
+    }
+
+    /// The result for a cylinder when there is no map.
+    pub fn no_map() -> Self {
+        Self::without(Status::NoMap)
+    }
+}
+
+/// The results of one query, in the order of the cylinders asked for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DistanceReport {
+    pub cylinders: Vec<CylinderDistance>,
+    /// Occupied voxels the narrow phase considered: those in the box for `BoundingBox`, those
+    /// the search reached for `Search`.
+    pub voxels_in_region: usize,
+}
+
+impl DistanceReport {
+    /// The smallest distance over the cylinders whose status is OK and its cylinder's index.
+    pub fn closest(&self) -> Option<(usize, f64)> {
+        self.cylinders
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.status == Status::Ok)
+            .map(|(i, c)| (i, c.distance))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+}
+
+/// The best pair a method found for one cylinder.
+#[derive(Clone, Copy, Debug)]
+struct Nearest {
+    pair: narrow::PairDistance,
+    voxel: Voxel,
+}
+
+impl DistanceQuery {
+    /// The distances of every cylinder (`None`: no pose) to the occupied voxels of `map`.
+    pub fn run(&self, map: &OccupancyMap, cylinders: &[Option<PlacedCylinder>]) -> DistanceReport {
+        let prepared: Vec<Option<NarrowCylinder>> = cylinders
+            .iter()
+            .map(|c| c.as_ref().map(NarrowCylinder::new))
+            .collect();
+        let (nearest, voxels_in_region) = match self.method {
+            Method::Search => search::nearest(map, &prepared, self.max_distance),
+            Method::BoundingBox => {
+                bounding_box::nearest(map, cylinders, &prepared, self.max_distance)
+            }
+        };
+        let results = cylinders
+            .iter()
+            .zip(nearest)
+            .map(|(cylinder, nearest)| match (cylinder, nearest) {
+                (None, _) => CylinderDistance::without(Status::NoPose),
+                (Some(_), Some(n)) if n.pair.distance <= self.max_distance => CylinderDistance {
+                    status: Status::Ok,
+                    distance: n.pair.distance,
+                    in_collision: n.pair.in_collision,
+                    closest: Some(ClosestPair {
+                        cylinder_point: n.pair.cylinder_point,
+                        obstacle_point: n.pair.obstacle_point,
+                        voxel_center: n.voxel.center,
+                        voxel_size: n.voxel.size,
+                    }),
+                },
+                (Some(_), _) => CylinderDistance::without(Status::OutOfRange),
+            })
+            .collect();
+        DistanceReport {
+            cylinders: results,
+            voxels_in_region,
+        }
+    }
+
+    /// The paper's box for these cylinders: the exact bounds of all placed cylinders, grown by
+    /// the margin on every side; `None` when no cylinder is placed.
+    pub fn paper_box(&self, cylinders: &[Option<PlacedCylinder>]) -> Option<Aabb> {
+        bounding_box::paper_box(cylinders, self.max_distance)
+    }
+}

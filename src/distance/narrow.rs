@@ -1,0 +1,354 @@
+//! The narrow phase: one cylinder against one voxel cube. parry's GJK gives closest points; a
+//! support-function lower bound certifies them, and alternating projections close the gap
+//! where GJK stopped early. This is the one place where nalgebra meets parry's glam types.
+
+use nalgebra::{Point3, Vector3};
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
+use parry3d_f64::shape::{Cuboid, Cylinder as ParryCylinder};
+
+use super::PlacedCylinder;
+
+/// A pair's distance is settled when its certified lower and upper bounds are this close, m.
+pub(crate) const SETTLED_GAP: f64 = 1e-10;
+/// Closest points this close mean the shapes touch: the pair is in collision, m.
+pub(crate) const CONTACT: f64 = 1e-10;
+/// Alternating projections that close a gap, at most (they converge linearly; far fewer are
+/// needed in practice).
+const MAX_PROJECTIONS: usize = 100_000;
+/// Alternating projections that look for a common point when GJK reports an intersection.
+const MAX_CONTACT_PROJECTIONS: usize = 1_000;
+
+/// The distances a pair must beat to matter: below `limit`, or equal to it when `inclusive`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Bound {
+    pub limit: f64,
+    pub inclusive: bool,
+}
+
+impl Bound {
+    pub fn admits(&self, distance: f64) -> bool {
+        distance < self.limit || (self.inclusive && distance <= self.limit)
+    }
+}
+
+/// A settled pair: the certified distance (never above the true one, at most `SETTLED_GAP`
+/// below it) and the closest points in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct PairDistance {
+    pub distance: f64,
+    pub cylinder_point: Point3<f64>,
+    pub obstacle_point: Point3<f64>,
+    pub in_collision: bool,
+}
+
+/// A cylinder ready for the narrow phase and for lower bounds on whole octree nodes.
+///
+/// parry's cylinder lies along its local y, ODT's along local z: `local` is parry's frame, its
+/// y axis ODT's z axis, its origin the cylinder's centre.
+pub(crate) struct NarrowCylinder {
+    shape: ParryCylinder,
+    radius: f64,
+    half_height: f64,
+    world_from_local: Pose,
+    local_from_world: Pose,
+    center: Vector3<f64>,
+    axis: Vector3<f64>,
+}
+
+fn to_glam(v: &Vector3<f64>) -> Vector {
+    Vector::new(v.x, v.y, v.z)
+}
+
+fn to_point(v: Vector) -> Point3<f64> {
+    Point3::new(v.x, v.y, v.z)
+}
+
+/// The largest `n . x` over a cylinder centred at the origin along y, for a unit `n`.
+fn cylinder_support(n: Vector, radius: f64, half_height: f64) -> f64 {
+    half_height * n.y.abs() + radius * (1.0 - n.y * n.y).max(0.0).sqrt()
+}
+
+/// The point of a cylinder centred at the origin along y nearest to `p`.
+fn project_on_cylinder(p: Vector, radius: f64, half_height: f64) -> Vector {
+    let radial = (p.x * p.x + p.z * p.z).sqrt();
+    let scale = if radial > radius {
+        radius / radial
+    } else {
+        1.0
+    };
+    Vector::new(
+        p.x * scale,
+        p.y.clamp(-half_height, half_height),
+        p.z * scale,
+    )
+}
+
+/// An axis-aligned cube of the world as the narrow phase sees it from the cylinder.
+struct LocalCube {
+    /// The cube's frame (world axes, origin at its centre) in the cylinder's frame.
+    local_from_cube: Pose,
+    half: f64,
+    shape: Cuboid,
+}
+
+impl LocalCube {
+    /// The smallest `n . y` over the cube, `n` in the cylinder's frame.
+    fn min_along(&self, n: Vector) -> f64 {
+        let m = self.local_from_cube.rotation.inverse() * n;
+        n.dot(self.local_from_cube.translation) - self.half * (m.x.abs() + m.y.abs() + m.z.abs())
+    }
+
+    fn project(&self, p: Vector) -> Vector {
+        let q = self.local_from_cube.inverse_transform_point(p);
+        let h = self.half;
+        let clamped = Vector::new(q.x.clamp(-h, h), q.y.clamp(-h, h), q.z.clamp(-h, h));
+        self.local_from_cube.transform_point(clamped)
+    }
+}
+
+/// A direction that separates the cylinder from the world up to some distance: every point `y`
+/// of an obstacle farther along `normal` than `reach` is at least `normal . y - reach` away.
+/// The direction of the best pair so far bounds every other cube at the cost of a dot product.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Separation {
+    normal: Vector3<f64>,
+    /// The largest `normal . x` over the cylinder, world frame.
+    reach: f64,
+}
+
+impl Separation {
+    pub fn lower_bound(&self, center: &Point3<f64>, size: f64) -> f64 {
+        let n = &self.normal;
+        n.dot(&center.coords) - 0.5 * size * (n.x.abs() + n.y.abs() + n.z.abs()) - self.reach
+    }
+}
+
+impl NarrowCylinder {
+    /// The exact axis-aligned bounds, world frame.
+    pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
+        axis_aligned_bounds(&self.center, &self.axis, self.radius, self.half_height)
+    }
+
+    /// The separation along the direction of a pair's closest points; `None` in collision.
+    pub fn separation(&self, pair: &PairDistance) -> Option<Separation> {
+        let normal = (pair.obstacle_point - pair.cylinder_point).try_normalize(0.0)?;
+        Some(self.separation_along(normal))
+    }
+
+    /// The separation along a unit `normal`, world frame.
+    fn separation_along(&self, normal: Vector3<f64>) -> Separation {
+        let n_axis = normal.dot(&self.axis);
+        let reach = normal.dot(&self.center)
+            + self.half_height * n_axis.abs()
+            + self.radius * (1.0 - n_axis * n_axis).max(0.0).sqrt();
+        Separation { normal, reach }
+    }
+
+    pub fn new(cylinder: &PlacedCylinder) -> Self {
+        let z_from_y = Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2);
+        let q = cylinder.world_from_cylinder.rotation.quaternion();
+        let rotation = Rotation::from_xyzw(q.i, q.j, q.k, q.w) * z_from_y;
+        let world_from_local = Pose::from_parts(
+            to_glam(&cylinder.world_from_cylinder.translation.vector),
+            rotation,
+        );
+        Self {
+            shape: ParryCylinder::new(cylinder.half_height, cylinder.radius),
+            radius: cylinder.radius,
+            half_height: cylinder.half_height,
+            local_from_world: world_from_local.inverse(),
+            world_from_local,
+            center: cylinder.world_from_cylinder.translation.vector,
+            axis: cylinder.world_from_cylinder.rotation * Vector3::z(),
+        }
+    }
+
+    /// A lower bound of the distance to the axis-aligned cube at `center` with edge `size`: the
+    /// cube's and the cylinder's supports along the direction from the axis to the cube, found
+    /// by one round of projections between the axis segment and the cube (exact when that
+    /// direction separates them best, as for a face or an edge seen square on). Never above
+    /// the distance.
+    pub fn lower_bound(&self, center: &Point3<f64>, size: f64) -> (f64, Option<Separation>) {
+        let half = 0.5 * size;
+        let h = self.half_height;
+        let a = &self.axis;
+        let v = center.coords - self.center;
+        let (lo, hi) = (v.add_scalar(-half), v.add_scalar(half));
+        // The point of the axis nearest the cube's centre, the cube's point nearest to it, and
+        // the axis point nearest to that (max/min rather than clamp: no panic path).
+        let t = v.dot(a).max(-h).min(h);
+        let q = (a * t).sup(&lo).inf(&hi);
+        let x = a * q.dot(a).max(-h).min(h);
+        let w = x.sup(&lo).inf(&hi) - x;
+        let length = w.norm();
+        if length <= 0.0 {
+            return (0.0, None);
+        }
+        let separation = self.separation_along(w / length);
+        (
+            separation.lower_bound(center, size).max(0.0),
+            Some(separation),
+        )
+    }
+
+    fn local_cube(&self, center: &Point3<f64>, size: f64) -> LocalCube {
+        let half = 0.5 * size;
+        LocalCube {
+            local_from_cube: Pose::from_parts(
+                self.local_from_world
+                    .transform_point(to_glam(&center.coords)),
+                self.local_from_world.rotation,
+            ),
+            half,
+            shape: Cuboid::new(Vector::splat(half)),
+        }
+    }
+
+    /// The certified lower bound along `direction` (from the cylinder towards the cube).
+    fn lower_bound_along(&self, cube: &LocalCube, direction: Vector) -> f64 {
+        match direction.try_normalize() {
+            Some(n) => cube.min_along(n) - cylinder_support(n, self.radius, self.half_height),
+            None => f64::NEG_INFINITY,
+        }
+    }
+
+    /// The distance to the cube at `center` with edge `size` if it is within `bound`, settled
+    /// (certified to `SETTLED_GAP`); `None` when it is certainly outside. GJK stops early once
+    /// its lower bound passes `gjk_limit` (infinite to run it to the end, as the paper does).
+    pub fn pair(
+        &self,
+        center: &Point3<f64>,
+        size: f64,
+        gjk_limit: f64,
+        bound: Bound,
+    ) -> Option<PairDistance> {
+        let cube = self.local_cube(center, size);
+        let pos12 = &cube.local_from_cube;
+        let mut simplex = VoronoiSimplex::new();
+        let start = (-pos12.translation).try_normalize().unwrap_or(Vector::X);
+        simplex.reset(CsoPoint::from_shapes(
+            pos12,
+            &self.shape,
+            &cube.shape,
+            start,
+        ));
+        let (p, q, lower) = match gjk::closest_points(
+            pos12,
+            &self.shape,
+            &cube.shape,
+            gjk_limit,
+            true,
+            &mut simplex,
+        ) {
+            GJKResult::NoIntersection(_) => return None,
+            GJKResult::ClosestPoints(p, q, direction) => {
+                let lower = self
+                    .lower_bound_along(&cube, direction)
+                    .max(self.lower_bound_along(&cube, q - p));
+                (p, q, lower)
+            }
+            // Proximity only answers a request without exact distances.
+            GJKResult::Proximity(_) | GJKResult::Intersection => match self.common_point(&cube) {
+                Some(point) => return bound.admits(0.0).then(|| self.contact(point, point)),
+                None => {
+                    let p = project_on_cylinder(pos12.translation, self.radius, self.half_height);
+                    let q = cube.project(p);
+                    (p, q, self.lower_bound_along(&cube, q - p))
+                }
+            },
+        };
+        self.settle(&cube, p, q, lower, bound)
+    }
+
+    /// Alternating projections from the cube's centre: a point of both shapes (within
+    /// `CONTACT`), or `None` when they turn out to be apart.
+    fn common_point(&self, cube: &LocalCube) -> Option<Vector> {
+        let mut q = cube.local_from_cube.translation;
+        for _ in 0..MAX_CONTACT_PROJECTIONS {
+            let p = project_on_cylinder(q, self.radius, self.half_height);
+            q = cube.project(p);
+            let gap = (q - p).length();
+            if gap <= CONTACT {
+                return Some(p);
+            }
+            if self.lower_bound_along(cube, q - p) > 0.0 {
+                return None;
+            }
+        }
+        // GJK found the origin inside the shapes' difference and no separating direction was
+        // seen: they touch, to within what the projections resolved.
+        Some(project_on_cylinder(q, self.radius, self.half_height))
+    }
+
+    fn contact(&self, cylinder_point: Vector, obstacle_point: Vector) -> PairDistance {
+        PairDistance {
+            distance: 0.0,
+            cylinder_point: to_point(self.world_from_local.transform_point(cylinder_point)),
+            obstacle_point: to_point(self.world_from_local.transform_point(obstacle_point)),
+            in_collision: true,
+        }
+    }
+
+    /// Closes the gap between the certified lower bound and the distance of the points `p` (on
+    /// the cylinder) and `q` (on the cube) by alternating projections, unless the lower bound
+    /// shows the pair cannot be within `bound`.
+    fn settle(
+        &self,
+        cube: &LocalCube,
+        mut p: Vector,
+        mut q: Vector,
+        mut lower: f64,
+        bound: Bound,
+    ) -> Option<PairDistance> {
+        let mut upper = (q - p).length();
+        let (mut best_p, mut best_q) = (p, q);
+        let mut projections = 0;
+        while upper - lower > SETTLED_GAP && projections < MAX_PROJECTIONS {
+            if !bound.admits(lower.max(0.0)) {
+                return None;
+            }
+            q = cube.project(p);
+            p = project_on_cylinder(q, self.radius, self.half_height);
+            let gap = (q - p).length();
+            if gap < upper {
+                upper = gap;
+                (best_p, best_q) = (p, q);
+            }
+            lower = lower.max(self.lower_bound_along(cube, q - p));
+            projections += 1;
+        }
+        if upper <= CONTACT {
+            return bound.admits(0.0).then(|| self.contact(best_p, best_q));
+        }
+        let distance = lower.max(0.0);
+        bound.admits(distance).then(|| PairDistance {
+            distance,
+            cylinder_point: to_point(self.world_from_local.transform_point(best_p)),
+            obstacle_point: to_point(self.world_from_local.transform_point(best_q)),
+            in_collision: false,
+        })
+    }
+}
+
+/// The exact axis-aligned bounds of a cylinder: half extent `h |a_i| + r sqrt(1 - a_i^2)` along
+/// each world axis, `a` its axis.
+fn axis_aligned_bounds(
+    center: &Vector3<f64>,
+    axis: &Vector3<f64>,
+    radius: f64,
+    half_height: f64,
+) -> (Point3<f64>, Point3<f64>) {
+    let extent = axis.map(|a| half_height * a.abs() + radius * (1.0 - a * a).max(0.0).sqrt());
+    let center = Point3::from(*center);
+    (center - extent, center + extent)
+}
+
+pub(crate) fn cylinder_bounds(cylinder: &PlacedCylinder) -> (Point3<f64>, Point3<f64>) {
+    axis_aligned_bounds(
+        &cylinder.world_from_cylinder.translation.vector,
+        &(cylinder.world_from_cylinder.rotation * Vector3::z()),
+        cylinder.radius,
+        cylinder.half_height,
+    )
+}

@@ -1,0 +1,221 @@
+//! Nearest-first branch and bound over the octree. Each node's cube has a cheap lower bound on
+//! its distance to the cylinder; nodes are taken in the order of that bound, and a node whose
+//! bound cannot beat the best distance so far (or the margin, before one is found) is never
+//! opened, so the narrow phase runs only on voxels that might win and the walk never leaves the
+//! region within the margin.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use nalgebra::Vector3;
+
+use crate::map::{Aabb, MapNode, OccupancyMap};
+
+use super::narrow::{Bound, NarrowCylinder, Separation};
+use super::Nearest;
+
+/// A node waiting to be opened: its bound, and where it waits in `Frontier::nodes` (the heap
+/// moves only these 16 bytes).
+#[derive(Clone, Copy)]
+struct Pending {
+    lower: f64,
+    index: u32,
+    is_leaf: bool,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other) == Ordering::Equal
+    }
+}
+
+impl Eq for Pending {}
+
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // BinaryHeap pops the largest: reversed, so the smallest bound comes first; among equal
+        // bounds, leaves before inner nodes (a leaf settles the bound sooner).
+        other
+            .lower
+            .total_cmp(&self.lower)
+            .then(self.is_leaf.cmp(&other.is_leaf))
+    }
+}
+
+/// A node met by the search.
+#[derive(Clone, Copy)]
+struct Waiting {
+    node: MapNode,
+    /// The node's own bound has been computed (its `Pending::lower` is not only its parent's
+    /// cheap bound).
+    refined: bool,
+    /// The direction the node's own bound was found along: a cheap first bound for its
+    /// children.
+    separation: Option<Separation>,
+}
+
+/// The nodes met so far, and those waiting to be opened, nearest first.
+#[derive(Default)]
+pub(super) struct Frontier {
+    heap: BinaryHeap<Pending>,
+    nodes: Vec<Waiting>,
+}
+
+impl Frontier {
+    fn clear(&mut self) {
+        self.heap.clear();
+        self.nodes.clear();
+    }
+
+    fn push(&mut self, lower: f64, waiting: Waiting) {
+        let is_leaf = waiting.node.is_leaf;
+        self.heap.push(Pending {
+            lower,
+            index: self.nodes.len() as u32,
+            is_leaf,
+        });
+        self.nodes.push(waiting);
+    }
+
+    fn push_again(&mut self, lower: f64, index: u32) {
+        let is_leaf = self.nodes[index as usize].node.is_leaf;
+        self.heap.push(Pending {
+            lower,
+            index,
+            is_leaf,
+        });
+    }
+}
+
+pub(super) fn nearest(
+    map: &OccupancyMap,
+    cylinders: &[Option<NarrowCylinder>],
+    margin: f64,
+) -> (Vec<Option<Nearest>>, usize) {
+    let mut reached = 0;
+    let mut frontier = Frontier::default();
+    let nearest = cylinders
+        .iter()
+        .map(|cylinder| {
+            let cylinder = cylinder.as_ref()?;
+            frontier.clear();
+            nearest_one(map, cylinder, margin, &mut frontier, &mut reached)
+        })
+        .collect();
+    (nearest, reached)
+}
+
+fn nearest_one(
+    map: &OccupancyMap,
+    cylinder: &NarrowCylinder,
+    margin: f64,
+    frontier: &mut Frontier,
+    reached: &mut usize,
+) -> Option<Nearest> {
+    // Every voxel within the margin overlaps the cylinder's bounds grown by the margin.
+    let (min, max) = cylinder.bounds();
+    let grow = Vector3::repeat(margin);
+    let region = map.search_region(&Aabb {
+        min: min - grow,
+        max: max + grow,
+    })?;
+    let root = map.occupied_start(&region)?;
+    let mut bound = Bound {
+        limit: margin,
+        inclusive: true,
+    };
+    let (lower, separation) = cylinder.lower_bound(&root.center, root.size);
+    if !bound.admits(lower) {
+        return None;
+    }
+    frontier.push(
+        lower,
+        Waiting {
+            node: root,
+            refined: true,
+            separation,
+        },
+    );
+    let mut best: Option<Nearest> = None;
+    // The direction of the best pair so far, which bounds every node at the cost of a dot product.
+    let mut best_separation: Option<Separation> = None;
+    while let Some(Pending { lower, index, .. }) = frontier.heap.pop() {
+        if !bound.admits(lower) {
+            break;
+        }
+        let Waiting {
+            node,
+            refined,
+            separation,
+        } = frontier.nodes[index as usize];
+        // The best pair may have been found after the node was pushed: its direction bounds the
+        // node for a dot product.
+        let lower = match &best_separation {
+            Some(s) => lower.max(s.lower_bound(&node.center, node.size)),
+            None => lower,
+        };
+        if !bound.admits(lower) {
+            continue;
+        }
+        // A node is bounded by its parent's direction when pushed; its own (dearer) bound is
+        // computed only when it comes first, and it waits again if that bound puts it behind.
+        let separation = if refined {
+            separation
+        } else {
+            let (own, separation) = cylinder.lower_bound(&node.center, node.size);
+            let lower = lower.max(own);
+            if !bound.admits(lower) {
+                continue;
+            }
+            frontier.nodes[index as usize].refined = true;
+            frontier.nodes[index as usize].separation = separation;
+            if frontier.heap.peek().is_some_and(|next| next.lower < lower) {
+                frontier.push_again(lower, index);
+                continue;
+            }
+            separation
+        };
+        if node.is_leaf {
+            *reached += 1;
+            if let Some(pair) = cylinder.pair(&node.center, node.size, bound.limit, bound) {
+                bound = Bound {
+                    limit: pair.distance,
+                    inclusive: false,
+                };
+                best = Some(Nearest {
+                    pair,
+                    voxel: map.voxel(&node),
+                });
+                if pair.in_collision {
+                    break;
+                }
+                best_separation = cylinder.separation(&pair);
+            }
+            continue;
+        }
+        map.occupied_children(&node, &region, |child| {
+            let lower = [&separation, &best_separation]
+                .into_iter()
+                .flatten()
+                .map(|s| s.lower_bound(&child.center, child.size))
+                .fold(0.0, f64::max);
+            if bound.admits(lower) {
+                frontier.push(
+                    lower,
+                    Waiting {
+                        node: child,
+                        refined: false,
+                        separation: None,
+                    },
+                );
+            }
+        });
+    }
+    best
+}
