@@ -360,12 +360,20 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         }
         let (mut t_search, mut t_box) = (Vec::new(), Vec::new());
         let mut misses = 0;
-        for (step, cylinders) in motion.iter().enumerate() {
-            let (s, ts) = timed(&search, &map, cylinders);
-            let (b, tb) = timed(&bounding_box, &map, cylinders);
-            t_search.push(ts);
-            t_box.push(tb);
-            misses += compare(&search, cylinders, &s, &b).map_err(|e| {
+        // A robot's joint states come one after another: each method runs the whole motion in
+        // turn, step after step, as a node would.
+        let searched: Vec<DistanceReport> = motion
+            .iter()
+            .map(|cylinders| {
+                let (report, t) = timed(&search, &map, cylinders);
+                t_search.push(t);
+                report
+            })
+            .collect();
+        for (step, (cylinders, s)) in motion.iter().zip(&searched).enumerate() {
+            let (b, t) = timed(&bounding_box, &map, cylinders);
+            t_box.push(t);
+            misses += compare(&search, cylinders, s, &b).map_err(|e| {
                 anyhow::anyhow!(
                     "the methods disagree at {resolution} m on trajectory step {step}: {e}"
                 )
