@@ -192,6 +192,42 @@ impl NarrowCylinder {
         )
     }
 
+    /// A lower bound of the distance to a cube closer than `lower_bound` where the cylinder's
+    /// caps or rims face it: two rounds of projections between the solid cylinder and the cube
+    /// (world frame), then the supports along the direction found. For leaves about to meet
+    /// the narrow phase.
+    pub fn close_lower_bound(&self, center: &Point3<f64>, size: f64) -> f64 {
+        let half = 0.5 * size;
+        let (h, r, a) = (self.half_height, self.radius, &self.axis);
+        let v = center.coords - self.center;
+        let (lo, hi) = (v.add_scalar(-half), v.add_scalar(half));
+        let onto_cylinder = |q: &Vector3<f64>| {
+            let t = q.dot(a);
+            let radial = q - a * t;
+            let length = radial.norm();
+            let radial = if length > r {
+                radial * (r / length)
+            } else {
+                radial
+            };
+            a * t.max(-h).min(h) + radial
+        };
+        let mut q = v;
+        let mut w = Vector3::zeros();
+        for _ in 0..2 {
+            let p = onto_cylinder(&q);
+            q = p.sup(&lo).inf(&hi);
+            w = q - p;
+        }
+        let length = w.norm();
+        if length <= 0.0 {
+            return 0.0;
+        }
+        self.separation_along(w / length)
+            .lower_bound(center, size)
+            .max(0.0)
+    }
+
     fn local_cube(&self, center: &Point3<f64>, size: f64) -> LocalCube {
         let half = 0.5 * size;
         LocalCube {

@@ -61,13 +61,19 @@ struct Waiting {
 }
 
 /// The nodes met so far, and those waiting to be opened, nearest first.
-#[derive(Default)]
 pub(super) struct Frontier {
     heap: BinaryHeap<Pending>,
     nodes: Vec<Waiting>,
 }
 
 impl Frontier {
+    fn with_capacity(nodes: usize) -> Self {
+        Self {
+            heap: BinaryHeap::with_capacity(nodes),
+            nodes: Vec::with_capacity(nodes),
+        }
+    }
+
     fn clear(&mut self) {
         self.heap.clear();
         self.nodes.clear();
@@ -99,7 +105,7 @@ pub(super) fn nearest(
     margin: f64,
 ) -> (Vec<Option<Nearest>>, usize) {
     let mut reached = 0;
-    let mut frontier = Frontier::default();
+    let mut frontier = Frontier::with_capacity(256);
     let nearest = cylinders
         .iter()
         .map(|cylinder| {
@@ -182,6 +188,9 @@ fn nearest_one(
             separation
         };
         if node.is_leaf {
+            if !bound.admits(cylinder.close_lower_bound(&node.center, node.size)) {
+                continue;
+            }
             *reached += 1;
             if let Some(pair) = cylinder.pair(&node.center, node.size, bound.limit, bound) {
                 bound = Bound {
