@@ -688,6 +688,20 @@ fn a_tree_read_from_a_file_is_searched_like_the_one_written() {
     }
 }
 
+/// Runs `odt` with `args`; its output after checking that it succeeded.
+fn odt_succeeds(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_odt"))
+        .args(args)
+        .output()
+        .expect("odt runs");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 /// `odt query --json` on the shipped configuration: the fields of `odt_msgs/DistanceArray`, each
 /// cylinder's distance checked against the reference on the map and poses the library makes of
 /// the same params file.
@@ -708,20 +722,11 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
     ];
     let given: Vec<String> = joints.iter().map(|(j, v)| format!("{j}={v}")).collect();
     let run = |extra: &[&str]| {
-        let output = std::process::Command::new(env!("CARGO_BIN_EXE_odt"))
-            .arg("query")
-            .arg("--params-file")
-            .arg(&params)
-            .args(extra)
-            .arg("--json")
-            .output()
-            .expect("odt runs");
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        serde_json::from_slice::<Value>(&output.stdout).expect("JSON")
+        let mut args: Vec<&std::ffi::OsStr> = vec!["query".as_ref(), "--params-file".as_ref()];
+        args.push(params.as_os_str());
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        args.push("--json".as_ref());
+        serde_json::from_slice::<Value>(&odt_succeeds(&args).stdout).expect("JSON")
     };
     // joint_6 is not given: the flange (moved by it) has no pose.
     let json = run(&["--joints", &given.join(",")]);
@@ -868,27 +873,25 @@ fn bench_reports_both_methods_on_a_scenario() {
     text.push_str("end\n");
     std::fs::write(&scenario, text).expect("written");
     let out = dir.path().join("bench.json");
-    let output = std::process::Command::new(env!("CARGO_BIN_EXE_odt"))
-        .args([
-            "bench",
-            "--resolution",
-            "0.05",
-            "--reps",
-            "2",
-            "--steps",
-            "3",
-            "--scenario",
-        ])
-        .arg(&scenario)
-        .arg("--json")
-        .arg(&out)
-        .output()
-        .expect("odt runs");
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let mut args: Vec<&std::ffi::OsStr> = [
+        "bench",
+        "--resolution",
+        "0.05",
+        "--reps",
+        "2",
+        "--steps",
+        "3",
+        "--scenario",
+    ]
+    .iter()
+    .map(std::ffi::OsStr::new)
+    .collect();
+    args.extend([
+        scenario.as_os_str(),
+        std::ffi::OsStr::new("--json"),
+        out.as_os_str(),
+    ]);
+    odt_succeeds(&args);
     let json: Value =
         serde_json::from_slice(&std::fs::read(&out).expect("the JSON file")).expect("JSON");
     let resolutions = json["resolutions"].as_array().expect("resolutions");
@@ -995,4 +998,45 @@ fn bad_distance_parameters_are_named() {
         assert_eq!(output.status.code(), Some(1), "{assignment}: {stderr}");
         assert!(stderr.contains(expected), "{assignment}: {stderr}");
     }
+}
+
+/// A `.ot` file saved after lazy updates can hold an inner node below its children; read back,
+/// such a node is raised to them, so the search still finds every occupied leaf below it.
+#[test]
+fn a_stale_inner_value_in_an_ot_file_hides_no_voxel() {
+    let mut map = map_at(0.05);
+    map.insert_hits([key_of(&map, 1.0, 0.0, 0.0)], false);
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("stale.ot");
+    map.write_file(&path).expect("written");
+    let mut bytes = std::fs::read(&path).expect("read");
+    // The tree data follows the header's "data" line; the root's float log-odds comes first.
+    let at = bytes
+        .windows(5)
+        .position(|w| w == b"data\n")
+        .expect("a data line")
+        + 5;
+    bytes[at..at + 4].copy_from_slice(&(-2.0f32).to_le_bytes());
+    std::fs::write(&path, &bytes).expect("written");
+    let read = OccupancyMap::read_file(&path, OccupancyParams::default()).expect("read");
+    let cylinder = PlacedCylinder {
+        radius: 0.1,
+        half_height: 0.1,
+        world_from_cylinder: Isometry3::identity(),
+    };
+    let result = DistanceQuery {
+        max_distance: 2.0,
+        method: Method::Search,
+    }
+    .run(&read, &[Some(cylinder.clone())])
+    .cylinders[0];
+    assert_eq!(result.status, Status::Ok);
+    check(
+        "stale root",
+        &read,
+        &occupied_voxels(&read),
+        &cylinder,
+        2.0,
+        &result,
+    );
 }
