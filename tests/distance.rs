@@ -46,9 +46,10 @@ impl Reference<'_> {
         let axis = self.cylinder.world_from_cylinder.rotation * Vector3::z();
         let c = self.cylinder.world_from_cylinder.translation.vector;
         let na = n.dot(&axis);
+        // The radial part as a norm: sqrt(1 - na^2) cancels to 1e-8 near the axis.
         n.dot(&c)
             + self.cylinder.half_height * na.abs()
-            + self.cylinder.radius * (1.0 - na * na).max(0.0).sqrt()
+            + self.cylinder.radius * (n - axis * na).norm()
     }
 
     fn pair(&self, voxel: &Voxel) -> Bounds {

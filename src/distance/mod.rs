@@ -6,7 +6,8 @@
 //! voxels whose centres lie in the cylinders' bounding box grown by the margin, the narrow phase
 //! against each. `Search` walks the octree nearest first and never runs the narrow phase on a
 //! node that cannot beat the best distance found so far. Every distance is certified: never
-//! above the true distance, and at most `narrow::SETTLED_GAP` below it.
+//! above the true distance, and at most 1e-10 m below it (1e-9 m for the rare pair that
+//! projections and the cube's features settle slowly; see `narrow`).
 
 mod bounding_box;
 mod narrow;
