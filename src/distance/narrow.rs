@@ -27,6 +27,8 @@ const MORE_PROJECTIONS: usize = 10_000;
 /// Golden-section steps along a cube edge: the interval shrinks to 0.618^60 (about 3e-13) of the
 /// edge.
 const EDGE_STEPS: usize = 60;
+/// Projections from the cylinder's support along each face normal.
+const FACE_PROJECTIONS: usize = 8;
 /// Alternating projections that look for a common point when GJK reports an intersection.
 const MAX_CONTACT_PROJECTIONS: usize = 1_000;
 
@@ -499,9 +501,15 @@ impl NarrowCylinder {
                 o[axis] = sign;
                 let n = -(cube.local_from_cube.rotation * Vector::new(o[0], o[1], o[2]));
                 let radial = Vector::new(n.x, 0.0, n.z);
-                let p = radial.try_normalize().unwrap_or(Vector::ZERO) * r
+                let mut p = radial.try_normalize().unwrap_or(Vector::ZERO) * r
                     + Vector::new(0.0, h.copysign(n.y), 0.0);
-                consider(p, cube.project(p));
+                // Where the support is a whole cap or side line, its chosen point need not face
+                // the face: a few projections (fast between flat parts) find one that does.
+                for _ in 0..FACE_PROJECTIONS {
+                    let q = cube.project(p);
+                    consider(p, q);
+                    p = onto_cylinder(q);
+                }
             }
         }
         let (upper, p, q) = best;
@@ -532,4 +540,87 @@ pub(crate) fn cylinder_bounds(cylinder: &PlacedCylinder) -> (Point3<f64>, Point3
         cylinder.radius,
         cylinder.half_height,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+    use super::*;
+    use crate::random::SplitMix64;
+
+    fn random_pair(random: &mut SplitMix64) -> (NarrowCylinder, Point3<f64>, f64) {
+        let mut range = |low: f64, high: f64| low + (high - low) * random.unit();
+        let axis = Vector3::new(range(-1.0, 1.0), range(-1.0, 1.0), range(-1.0, 1.0));
+        let angle = range(0.0, 3.0);
+        let (radius, half_height, size) = (range(0.01, 0.2), range(0.01, 1.0), range(0.005, 0.4));
+        let center = Point3::new(range(-1.5, 1.5), range(-1.5, 1.5), range(-1.5, 1.5));
+        let cylinder = NarrowCylinder::new(&PlacedCylinder {
+            radius,
+            half_height,
+            world_from_cylinder: Isometry3::from_parts(
+                Translation3::new(range(-0.1, 0.1), 0.0, 0.0),
+                UnitQuaternion::from_scaled_axis(axis.normalize() * angle),
+            ),
+        });
+        (cylinder, center, size)
+    }
+
+    #[test]
+    fn the_features_bound_every_separated_pair_closely() {
+        let mut random = SplitMix64(41);
+        let mut separated = 0;
+        let mut worst = 0.0f64;
+        for _ in 0..3000 {
+            let (cylinder, center, size) = random_pair(&mut random);
+            let cube = cylinder.local_cube(&center, size);
+            let (lower, upper, p, q) = cylinder.by_features(&cube);
+            // Bounds are bounds: a certified lower bound never passes a pair's distance.
+            assert!(lower <= upper + 1e-15, "{lower} > {upper}");
+            assert!(((q - p).length() - upper).abs() < 1e-15);
+            if lower > 1e-6 {
+                separated += 1;
+                worst = worst.max(upper - lower);
+            }
+        }
+        // The features alone; projections resume from their best pair where this is above
+        // ACCEPTED_GAP (`settle`).
+        assert!(worst <= 1e-8, "gap {worst}");
+        assert!(
+            separated > 1000,
+            "the cases must be mostly apart: {separated}"
+        );
+    }
+
+    #[test]
+    fn settled_pairs_agree_with_the_features() {
+        let mut random = SplitMix64(43);
+        let open = Bound {
+            limit: f64::INFINITY,
+            inclusive: true,
+        };
+        for _ in 0..3000 {
+            let (cylinder, center, size) = random_pair(&mut random);
+            let (lower, upper, _, _) = cylinder.by_features(&cylinder.local_cube(&center, size));
+            let pair = cylinder
+                .pair(&center, size, f64::INFINITY, open)
+                .expect("an unbounded pair is always within");
+            if lower > 1e-6 {
+                assert!(!pair.in_collision);
+                assert!(
+                    pair.distance <= upper + 1e-12,
+                    "{} above {upper}",
+                    pair.distance
+                );
+                assert!(
+                    pair.distance >= lower - ACCEPTED_GAP,
+                    "{} below {lower}",
+                    pair.distance
+                );
+            }
+            if upper <= CONTACT {
+                assert!(pair.in_collision && pair.distance == 0.0);
+            }
+        }
+    }
 }
