@@ -73,6 +73,7 @@ odt:
       # Default 0.5.
       max_distance: 0.5
       # "search" (default): nearest first over the octree, exact over the whole map; or "bounding_box": the seed
-      # paper's method, only the voxels whose centres lie in the cylinders' bounding box grown by max_distance
-      # (it misses a nearest voxel outside that box). Default "search".
+      # paper's method, only the voxels whose centres lie in the cylinders' bounding box grown by max_distance, a
+      # baseline for comparison and not for safety use (it misses a nearest voxel whose centre lies outside that
+      # box, even a large pruned leaf the cylinder is inside). Default "search".
       method: search

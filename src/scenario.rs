@@ -206,7 +206,7 @@ impl Scenario {
             for _ in 0..n {
                 let tokens = lines.keyword("c")?;
                 let v = lines.numbers(&tokens, 9)?;
-                if v[0] <= 0.0 || v[1] < 0.0 {
+                if v[0] <= 0.0 || v[1] < 0.0 || v[1].is_sign_negative() {
                     return Err(
                         lines.error("a cylinder needs a positive radius and a half height >= 0")
                     );
@@ -300,5 +300,15 @@ cad_points 2\n0 0 0\n1.5 -2 3\nsensor 0 0 1 8\nsensor_points 1\n1 1 1\nend\n";
         assert!(e.to_string().contains("the file ends"), "{e}");
         let e = Scenario::parse("odt_scenario 2\n", Path::new("t.scn")).unwrap_err();
         assert!(e.to_string().contains("version 2"), "{e}");
+        for cylinder in [
+            "c 0.1 -0.5 0 0 0 2 0 0 1",
+            "c 0.1 -0 0 0 0 2 0 0 1",
+            "c 0 0.5 1 0 0 0 0 0 1",
+        ] {
+            let bad = SMALL.replace("c 0.1 0.5 0 0 0 2 0 0 1", cylinder);
+            let e = Scenario::parse(&bad, Path::new("t.scn")).unwrap_err();
+            assert_eq!(e.line, 11, "{cylinder}: {e}");
+            assert!(e.to_string().contains("positive radius"), "{e}");
+        }
     }
 }

@@ -153,7 +153,7 @@ fn check(
         assert!(result.closest.is_none() && !result.in_collision, "{what}");
         return;
     }
-    if bounds.upper < max_distance - 1e-9 {
+    if bounds.upper < max_distance - 1e-9 || bounds.upper == 0.0 {
         assert_eq!(result.status, Status::Ok, "{what}: {bounds:?}");
     }
     if result.status != Status::Ok {
@@ -679,6 +679,10 @@ fn a_tree_read_from_a_file_is_searched_like_the_one_written() {
             .enumerate()
             .map(|(i, c)| (i, (c.status, c.distance)))
             .collect();
+        assert!(
+            expected.cylinders.iter().any(|c| c.status == Status::Ok),
+            "some cylinder must be in range"
+        );
         for (i, c) in expected.cylinders.iter().enumerate() {
             let (status, distance) = by_status[&i];
             assert_eq!(status, c.status, "{name} {i}");
@@ -1039,5 +1043,59 @@ fn a_stale_inner_value_in_an_ot_file_hides_no_voxel() {
         &cylinder,
         2.0,
         &result,
+    );
+}
+
+/// A voxel at exactly the margin is in range: below a region edge on a cell boundary, and at a
+/// margin equal to the distance.
+#[test]
+fn a_voxel_at_exactly_the_margin_is_in_range() {
+    let mut map = map_at(0.05);
+    // The cell z in [-0.05, 0): its top face is the plane z = 0.
+    map.insert_hits([key_of(&map, 0.01, 0.01, -0.01)], false);
+    for (z, margin) in [(0.5, 0.0), (0.75, 0.25)] {
+        let cylinder = PlacedCylinder {
+            radius: 0.1,
+            half_height: 0.5,
+            world_from_cylinder: Isometry3::translation(0.0, 0.0, z),
+        };
+        let query = |method| {
+            DistanceQuery {
+                max_distance: margin,
+                method,
+            }
+            .run(&map, &[Some(cylinder.clone())])
+            .cylinders[0]
+        };
+        let result = query(Method::Search);
+        assert_eq!(result.status, Status::Ok, "at margin {margin}");
+        assert!((result.distance - margin).abs() <= 1e-12, "{result:?}");
+        assert_eq!(result.in_collision, margin == 0.0);
+        // The paper's method keeps only voxels whose centres lie in its box: it misses this one.
+        assert_eq!(query(Method::BoundingBox).status, Status::OutOfRange);
+    }
+}
+
+#[test]
+fn non_finite_log_odds_in_an_ot_file_are_an_error() {
+    let mut map = map_at(0.05);
+    map.insert_hits([key_of(&map, 1.0, 0.0, 0.0)], false);
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("nan.ot");
+    map.write_file(&path).expect("written");
+    let mut bytes = std::fs::read(&path).expect("read");
+    let at = bytes
+        .windows(5)
+        .position(|w| w == b"data\n")
+        .expect("a data line")
+        + 5;
+    bytes[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&path, &bytes).expect("written");
+    let error = OccupancyMap::read_file(&path, OccupancyParams::default())
+        .expect_err("a NaN log-odds is corrupt data")
+        .to_string();
+    assert!(
+        error.contains("nan.ot") && error.contains(&format!("byte {at}")),
+        "{error}"
     );
 }

@@ -169,7 +169,8 @@ impl NarrowCylinder {
             rotation,
         );
         Self {
-            shape: ParryCylinder::new(cylinder.half_height, cylinder.radius),
+            // `+ 0.0` turns a half height of -0.0 (a disc) into +0.0, which parry requires.
+            shape: ParryCylinder::new(cylinder.half_height + 0.0, cylinder.radius),
             radius: cylinder.radius,
             half_height: cylinder.half_height,
             local_from_world: world_from_local.inverse(),
@@ -293,7 +294,16 @@ impl NarrowCylinder {
             true,
             &mut simplex,
         ) {
-            GJKResult::NoIntersection(_) => return None,
+            // Beyond `gjk_limit` along `direction`, or GJK's iteration cap (100, with
+            // `Vector::X`): only a certified bound outside `bound` drops the pair.
+            GJKResult::NoIntersection(direction) => {
+                if !bound.admits(self.lower_bound_along(&cube, direction).max(0.0)) {
+                    return None;
+                }
+                let p = project_on_cylinder(pos12.translation, self.radius, self.half_height);
+                let q = cube.project(p);
+                (p, q, self.lower_bound_along(&cube, q - p))
+            }
             GJKResult::ClosestPoints(p, q, direction) => {
                 let lower = self
                     .lower_bound_along(&cube, direction)
@@ -374,7 +384,9 @@ impl NarrowCylinder {
             return None;
         }
         let (p, q) = pair.best;
-        if pair.upper <= CONTACT {
+        // Touching within CONTACT, or a lower bound that cannot tell the pair apart: in
+        // collision (the safe side).
+        if pair.upper <= CONTACT || distance == 0.0 {
             return Some(self.contact(p, q));
         }
         Some(PairDistance {

@@ -14,6 +14,9 @@ use crate::map::{Aabb, MapNode, OccupancyMap};
 use super::narrow::{Bound, NarrowCylinder, Separation};
 use super::Nearest;
 
+/// How much farther than the margin the search looks, m.
+const MARGIN_SLACK: f64 = 1e-9;
+
 /// A node waiting to be opened: its bound, and where it waits in `Frontier::nodes` (the heap
 /// moves only these 16 bytes).
 #[derive(Clone, Copy)]
@@ -124,16 +127,20 @@ fn nearest_one(
     frontier: &mut Frontier,
     reached: &mut usize,
 ) -> Option<Nearest> {
-    // Every voxel within the margin overlaps the cylinder's bounds grown by the margin.
+    // Every voxel within the margin overlaps the cylinder's bounds grown by the margin. The
+    // walk looks a little farther (MARGIN_SLACK) so that rounding in a bound, or a region edge
+    // on a cell boundary, never drops a voxel at exactly the margin; the certified distance
+    // decides what is within it.
+    let reach = margin + MARGIN_SLACK;
     let (min, max) = cylinder.bounds();
-    let grow = Vector3::repeat(margin);
+    let grow = Vector3::repeat(reach);
     let region = map.search_region(&Aabb {
         min: min - grow,
         max: max + grow,
     })?;
     let root = map.occupied_start(&region)?;
     let mut bound = Bound {
-        limit: margin,
+        limit: reach,
         inclusive: true,
     };
     let (lower, separation) = cylinder.lower_bound(&root.center, root.size);

@@ -443,6 +443,11 @@ fn read_full_tree(reader: &mut Reader) -> Result<Octree, String> {
     fn node(tree: &mut Octree, slot: u32, depth: u8, reader: &mut Reader) -> Result<(), String> {
         let at = reader.at;
         let value = f32::from_le_bytes(reader.take::<4>()?);
+        if !value.is_finite() {
+            return Err(format!(
+                "corrupt tree data at byte {at}: a node's log-odds is {value}"
+            ));
+        }
         let [mask] = reader.take::<1>()?;
         reader.nodes += 1;
         if mask == 0 {

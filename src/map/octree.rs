@@ -548,7 +548,7 @@ impl Octree {
                     any = true;
                 }
             }
-            if any && node.log_odds < max {
+            if any && (node.log_odds < max || node.log_odds.is_nan()) {
                 tree.nodes[slot].log_odds = max;
                 *raised += 1;
             }
