@@ -21,7 +21,8 @@ use crate::robot::{Cylinder, Placement};
 use narrow::NarrowCylinder;
 
 /// A solid cylinder at its world pose: axis along its local z, spanning [-half_height,
-/// half_height], m.
+/// half_height], m; radius > 0 and half_height >= 0 (the robot description and the scenario
+/// reader check this).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlacedCylinder {
     pub radius: f64,

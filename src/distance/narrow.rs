@@ -139,6 +139,26 @@ impl Separation {
 }
 
 impl NarrowCylinder {
+    pub fn new(cylinder: &PlacedCylinder) -> Self {
+        let z_from_y = Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2);
+        let q = cylinder.world_from_cylinder.rotation.quaternion();
+        let rotation = Rotation::from_xyzw(q.i, q.j, q.k, q.w) * z_from_y;
+        let world_from_local = Pose::from_parts(
+            to_glam(&cylinder.world_from_cylinder.translation.vector),
+            rotation,
+        );
+        Self {
+            // `+ 0.0` turns a half height of -0.0 (a disc) into +0.0, which parry requires.
+            shape: ParryCylinder::new(cylinder.half_height + 0.0, cylinder.radius),
+            radius: cylinder.radius,
+            half_height: cylinder.half_height,
+            local_from_world: world_from_local.inverse(),
+            world_from_local,
+            center: cylinder.world_from_cylinder.translation.vector,
+            axis: cylinder.world_from_cylinder.rotation * Vector3::z(),
+        }
+    }
+
     /// The exact axis-aligned bounds, world frame.
     pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
         axis_aligned_bounds(&self.center, &self.axis, self.radius, self.half_height)
@@ -158,26 +178,6 @@ impl NarrowCylinder {
             + self.half_height * n_axis.abs()
             + self.radius * (normal - self.axis * n_axis).norm();
         Separation { normal, reach }
-    }
-
-    pub fn new(cylinder: &PlacedCylinder) -> Self {
-        let z_from_y = Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2);
-        let q = cylinder.world_from_cylinder.rotation.quaternion();
-        let rotation = Rotation::from_xyzw(q.i, q.j, q.k, q.w) * z_from_y;
-        let world_from_local = Pose::from_parts(
-            to_glam(&cylinder.world_from_cylinder.translation.vector),
-            rotation,
-        );
-        Self {
-            // `+ 0.0` turns a half height of -0.0 (a disc) into +0.0, which parry requires.
-            shape: ParryCylinder::new(cylinder.half_height + 0.0, cylinder.radius),
-            radius: cylinder.radius,
-            half_height: cylinder.half_height,
-            local_from_world: world_from_local.inverse(),
-            world_from_local,
-            center: cylinder.world_from_cylinder.translation.vector,
-            axis: cylinder.world_from_cylinder.rotation * Vector3::z(),
-        }
     }
 
     /// A lower bound of the distance to the axis-aligned cube at `center` with edge `size`: the
@@ -267,8 +267,8 @@ impl NarrowCylinder {
 
     /// The distance to the cube at `center` with edge `size` if it is within `bound`, settled
     /// (certified to `SETTLED_GAP`, `ACCEPTED_GAP` at worst); `None` when it is certainly
-    /// outside. GJK stops early once
-    /// its lower bound passes `gjk_limit` (infinite to run it to the end, as the paper does).
+    /// outside. GJK stops early once its lower bound passes `gjk_limit` (infinite to run it to
+    /// the end, as the paper does).
     pub fn pair(
         &self,
         center: &Point3<f64>,
