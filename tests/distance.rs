@@ -1007,12 +1007,12 @@ fn bad_distance_parameters_are_named() {
 
 /// A `.ot` file saved after lazy updates can hold an inner node below its children; read back,
 /// such a node is raised to them, so the search still finds every occupied leaf below it.
-#[test]
-fn a_stale_inner_value_in_an_ot_file_hides_no_voxel() {
+/// An `.ot` file of one occupied cell whose root's log-odds is replaced by `root`; the file and
+/// the byte where that value starts.
+fn ot_file_with_root(dir: &std::path::Path, name: &str, root: f32) -> (std::path::PathBuf, usize) {
     let mut map = map_at(0.05);
     map.insert_hits([key_of(&map, 1.0, 0.0, 0.0)], false);
-    let dir = tempfile::tempdir().expect("a temporary directory");
-    let path = dir.path().join("stale.ot");
+    let path = dir.join(name);
     map.write_file(&path).expect("written");
     let mut bytes = std::fs::read(&path).expect("read");
     // The tree data follows the header's "data" line; the root's float log-odds comes first.
@@ -1021,8 +1021,15 @@ fn a_stale_inner_value_in_an_ot_file_hides_no_voxel() {
         .position(|w| w == b"data\n")
         .expect("a data line")
         + 5;
-    bytes[at..at + 4].copy_from_slice(&(-2.0f32).to_le_bytes());
+    bytes[at..at + 4].copy_from_slice(&root.to_le_bytes());
     std::fs::write(&path, &bytes).expect("written");
+    (path, at)
+}
+
+#[test]
+fn a_stale_inner_value_in_an_ot_file_hides_no_voxel() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let (path, _) = ot_file_with_root(dir.path(), "stale.ot", -2.0);
     let read = OccupancyMap::read_file(&path, OccupancyParams::default()).expect("read");
     let cylinder = PlacedCylinder {
         radius: 0.1,
@@ -1078,19 +1085,8 @@ fn a_voxel_at_exactly_the_margin_is_in_range() {
 
 #[test]
 fn non_finite_log_odds_in_an_ot_file_are_an_error() {
-    let mut map = map_at(0.05);
-    map.insert_hits([key_of(&map, 1.0, 0.0, 0.0)], false);
     let dir = tempfile::tempdir().expect("a temporary directory");
-    let path = dir.path().join("nan.ot");
-    map.write_file(&path).expect("written");
-    let mut bytes = std::fs::read(&path).expect("read");
-    let at = bytes
-        .windows(5)
-        .position(|w| w == b"data\n")
-        .expect("a data line")
-        + 5;
-    bytes[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
-    std::fs::write(&path, &bytes).expect("written");
+    let (path, at) = ot_file_with_root(dir.path(), "nan.ot", f32::NAN);
     let error = OccupancyMap::read_file(&path, OccupancyParams::default())
         .expect_err("a NaN log-odds is corrupt data")
         .to_string();
