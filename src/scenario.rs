@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
+use crate::distance::PlacedCylinder;
+
 /// A scenario file that cannot be used; names the file and the line.
 #[derive(Debug, Error)]
 #[error("{path}: line {line}: {message}")]
@@ -23,18 +25,11 @@ pub struct Beam {
     pub half_extents: Vector3<f64>,
 }
 
-/// A cylinder of a configuration: axis along its local z, spanning [-half_height, half_height].
-#[derive(Clone, Debug, PartialEq)]
-pub struct ScenarioCylinder {
-    pub radius: f64,
-    pub half_height: f64,
-    pub world_from_cylinder: Isometry3<f64>,
-}
-
+/// A robot configuration: its cylinders in world poses.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScenarioConfig {
     pub name: String,
-    pub cylinders: Vec<ScenarioCylinder>,
+    pub cylinders: Vec<PlacedCylinder>,
 }
 
 /// The depth sensor: its origin, max range (m) and the cloud in the world frame.
@@ -213,7 +208,7 @@ impl Scenario {
                 }
                 let world_from_cylinder = pose(&v[2..6], &v[6..9])
                     .ok_or_else(|| lines.error("the cylinder's quaternion is zero"))?;
-                list.push(ScenarioCylinder {
+                list.push(PlacedCylinder {
                     radius: v[0],
                     half_height: v[1],
                     world_from_cylinder,

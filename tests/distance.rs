@@ -243,9 +243,7 @@ fn check_all(what: &str, map: &OccupancyMap, cylinders: &[PlacedCylinder], max_d
             _ => f64::INFINITY,
         };
         let in_box = match (&region, &s.closest) {
-            (Some(r), Some(c)) => {
-                (0..3).all(|a| r.min[a] <= c.voxel_center[a] && c.voxel_center[a] <= r.max[a])
-            }
+            (Some(r), Some(c)) => r.contains(&c.voxel_center),
             _ => false,
         };
         let (ds, db) = (effective(s), effective(b));

@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use crate::map::{Aabb, OccupancyMap, Voxel};
+use crate::map::{Aabb, OccupancyMap};
 
 use super::narrow::{cylinder_bounds, Bound, NarrowCylinder};
 use super::{Nearest, PlacedCylinder};
@@ -11,23 +11,13 @@ use super::{Nearest, PlacedCylinder};
 pub(super) fn paper_box(cylinders: &[Option<PlacedCylinder>], margin: f64) -> Option<Aabb> {
     let mut bounds: Option<Aabb> = None;
     for (min, max) in cylinders.iter().flatten().map(cylinder_bounds) {
-        bounds = Some(match bounds {
-            None => Aabb { min, max },
-            Some(b) => Aabb {
-                min: b.min.inf(&min),
-                max: b.max.sup(&max),
-            },
-        });
+        Aabb::include(&mut bounds, Aabb { min, max });
     }
     let grow = Vector3::repeat(margin);
     bounds.map(|b| Aabb {
         min: b.min - grow,
         max: b.max + grow,
     })
-}
-
-fn contains(region: &Aabb, voxel: &Voxel) -> bool {
-    (0..3).all(|a| region.min[a] <= voxel.center[a] && voxel.center[a] <= region.max[a])
 }
 
 pub(super) fn nearest(
@@ -39,7 +29,7 @@ pub(super) fn nearest(
     let mut in_box = Vec::new();
     if let Some(region) = paper_box(cylinders, margin) {
         map.for_each_occupied(Some(&region), |voxel| {
-            if contains(&region, &voxel) {
+            if region.contains(&voxel.center) {
                 in_box.push(voxel);
             }
         });

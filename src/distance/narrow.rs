@@ -300,9 +300,7 @@ impl NarrowCylinder {
                 if !bound.admits(self.lower_bound_along(&cube, direction).max(0.0)) {
                     return None;
                 }
-                let p = project_on_cylinder(pos12.translation, self.radius, self.half_height);
-                let q = cube.project(p);
-                (p, q, self.lower_bound_along(&cube, q - p))
+                self.projected_pair(&cube)
             }
             GJKResult::ClosestPoints(p, q, direction) => {
                 let lower = self
@@ -313,14 +311,22 @@ impl NarrowCylinder {
             // Proximity only answers a request without exact distances.
             GJKResult::Proximity(_) | GJKResult::Intersection => match self.common_point(&cube) {
                 Some((p, q)) => return bound.admits(0.0).then(|| self.contact(p, q)),
-                None => {
-                    let p = project_on_cylinder(pos12.translation, self.radius, self.half_height);
-                    let q = cube.project(p);
-                    (p, q, self.lower_bound_along(&cube, q - p))
-                }
+                None => self.projected_pair(&cube),
             },
         };
         self.settle(&cube, p, q, lower, bound)
+    }
+
+    /// A start for `settle` without GJK's points: the cylinder's point nearest the cube's centre,
+    /// the cube's point nearest to that, and the bound along them.
+    fn projected_pair(&self, cube: &LocalCube) -> (Vector, Vector, f64) {
+        let p = project_on_cylinder(
+            cube.local_from_cube.translation,
+            self.radius,
+            self.half_height,
+        );
+        let q = cube.project(p);
+        (p, q, self.lower_bound_along(cube, q - p))
     }
 
     /// Alternating projections from the cube's centre: a point of the cylinder and a point of

@@ -60,9 +60,20 @@ pub struct Aabb {
 }
 
 impl Aabb {
-    fn grow(&mut self, other: &Aabb) {
-        self.min = self.min.inf(&other.min);
-        self.max = self.max.sup(&other.max);
+    /// Grows `bounds` (none yet: empty) to hold `other` too.
+    pub(crate) fn include(bounds: &mut Option<Aabb>, other: Aabb) {
+        match bounds {
+            Some(b) => {
+                b.min = b.min.inf(&other.min);
+                b.max = b.max.sup(&other.max);
+            }
+            None => *bounds = Some(other),
+        }
+    }
+
+    /// Whether `point` lies in the box, its faces included.
+    pub fn contains(&self, point: &Point3<f64>) -> bool {
+        (0..3).all(|a| self.min[a] <= point[a] && point[a] <= self.max[a])
     }
 }
 
@@ -477,16 +488,12 @@ impl OccupancyMap {
         let mut occupied_leaves = 0;
         let mut occupied_bounds: Option<Aabb> = None;
         let mut known_bounds: Option<Aabb> = None;
-        let grow = |bounds: &mut Option<Aabb>, b: Aabb| match bounds {
-            Some(existing) => existing.grow(&b),
-            None => *bounds = Some(b),
-        };
         self.for_each_leaf(None, |v| {
             leaves += 1;
-            grow(&mut known_bounds, v.bounds());
+            Aabb::include(&mut known_bounds, v.bounds());
             if self.model.is_occupied(v.log_odds) {
                 occupied_leaves += 1;
-                grow(&mut occupied_bounds, v.bounds());
+                Aabb::include(&mut occupied_bounds, v.bounds());
             }
         });
         MapStats {
