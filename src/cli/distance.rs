@@ -17,6 +17,8 @@ use odt::map::OccupancyMap;
 use odt::robot::RobotModel;
 use odt::scenario::{Scenario, ScenarioConfig};
 
+use super::{median, percentile};
+
 /// A number as JSON; +inf and NaN (which JSON lacks) as `null`.
 fn number(value: f64) -> Value {
     if value.is_finite() {
@@ -140,35 +142,6 @@ pub struct BenchRequest<'a> {
     pub json: &'a Path,
 }
 
-fn median(values: &[f64]) -> f64 {
-    percentile(values, 0.5)
-}
-
-/// The `p` quantile (nearest rank) of `values`.
-fn percentile(values: &[f64], p: f64) -> f64 {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-    sorted[rank - 1]
-}
-
-fn placed(config: &ScenarioConfig) -> Vec<Option<PlacedCylinder>> {
-    config
-        .cylinders
-        .iter()
-        .map(|c| {
-            Some(PlacedCylinder {
-                radius: c.radius,
-                half_height: c.half_height,
-                world_from_cylinder: c.world_from_cylinder,
-            })
-        })
-        .collect()
-}
-
 /// Runs a query and returns it with its time, ms.
 fn timed(
     query: &DistanceQuery,
@@ -211,9 +184,7 @@ fn compare(
             continue;
         }
         let in_box = match (&region, &s.closest) {
-            (Some(r), Some(c)) => {
-                (0..3).all(|a| r.min[a] <= c.voxel_center[a] && c.voxel_center[a] <= r.max[a])
-            }
+            (Some(r), Some(c)) => r.contains(&c.voxel_center),
             _ => false,
         };
         if in_box || db < ds - AGREEMENT {
@@ -318,7 +289,12 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         )?;
         let mut configs = Vec::new();
         for scenario_config in &scenario.configs {
-            let cylinders = placed(scenario_config);
+            let cylinders: Vec<Option<PlacedCylinder>> = scenario_config
+                .cylinders
+                .iter()
+                .cloned()
+                .map(Some)
+                .collect();
             let (mut t_search, mut t_box) = (Vec::new(), Vec::new());
             let mut last = None;
             for _ in 0..reps {

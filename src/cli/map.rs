@@ -15,6 +15,8 @@ use odt::mesh::TriangleMesh;
 use odt::pcd::read_pcd;
 use odt::robot::{RobotModel, SelfFilter};
 
+use super::median;
+
 /// A progress bar on stderr for the triangles of each CAD model; hidden when stderr is not a
 /// terminal.
 fn triangle_progress() -> impl FnMut(&str, usize, usize) {
@@ -249,15 +251,6 @@ pub struct BenchRequest<'a> {
     pub json: Option<&'a Path>,
 }
 
-fn median(mut values: Vec<f64>) -> f64 {
-    values.sort_by(f64::total_cmp);
-    match values.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => values[n / 2],
-        n => (values[n / 2 - 1] + values[n / 2]) / 2.0,
-    }
-}
-
 /// OctoMap's `memoryUsage()` of a tree of this shape (16-byte nodes, a 64-byte child pointer
 /// array per inner node), without the constant size of the tree object.
 fn octomap_memory(stats: &MapStats) -> usize {
@@ -294,7 +287,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
             "res": resolution,
             "build": {
                 "cad_points": cad.len(),
-                "median_s": median(build_times.clone()),
+                "median_s": median(&build_times),
                 "runs_s": build_times,
                 "nodes": build_stats.map(|s| s.nodes),
                 "leaves": build_stats.map(|s| s.leaves),
@@ -345,7 +338,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         let voxelized_stats = voxelized.as_ref().map(OccupancyMap::stats);
         result["voxelize"] = json!({
             "triangles": beams.triangles.len(),
-            "median_s": median(voxelize_times.clone()),
+            "median_s": median(&voxelize_times),
             "runs_s": voxelize_times,
             "occupied_leaves": voxelized_stats.map(|s| s.occupied_leaves),
             "samples_outside": outside,
@@ -362,7 +355,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                 times.push(started.elapsed().as_secs_f64());
                 stats = Some(map.stats());
             }
-            let m = median(times.clone());
+            let m = median(&times);
             result["insert"] = json!({
                 "points": points.len(),
                 "max_range": sensor.max_range,
