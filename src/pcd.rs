@@ -215,16 +215,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, String> {
     let mut last_rank: Option<usize> = None;
     let mut text = TextLines::new(bytes);
     while lines.encoding.is_none() {
-        let Some((line_number, raw_line)) = text.next_line() else {
-            return Err(if text.number() == 0 {
-                "the file is empty".to_string()
-            } else {
-                format!(
-                    "the header ends at line {} without a DATA line",
-                    text.number()
-                )
-            });
-        };
+        let (line_number, raw_line) = text.header_line("a DATA line")?;
         let text = std::str::from_utf8(raw_line)
             .map_err(|_| format!("line {line_number}: the header is not text"))?
             .trim();

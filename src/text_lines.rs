@@ -30,6 +30,18 @@ impl<'a> TextLines<'a> {
         Some((self.number, &rest[..end]))
     }
 
+    /// The next line of a header that must end with `last` (e.g. "a DATA line"): running out
+    /// of bytes is an error that says where.
+    pub fn header_line(&mut self, last: &str) -> Result<(usize, &'a [u8]), String> {
+        self.next_line().ok_or_else(|| {
+            if self.number == 0 {
+                "the file is empty".to_string()
+            } else {
+                format!("the header ends at line {} without {last}", self.number)
+            }
+        })
+    }
+
     /// Lines read so far.
     pub fn number(&self) -> usize {
         self.number

@@ -128,16 +128,7 @@ fn parse_header(bytes: &[u8]) -> Result<Header, String> {
     let mut elements: Vec<Element> = Vec::new();
     let mut lines = TextLines::new(bytes);
     loop {
-        let Some((line_number, raw_line)) = lines.next_line() else {
-            return Err(if lines.number() == 0 {
-                "the file is empty".to_string()
-            } else {
-                format!(
-                    "the header ends at line {} without an end_header line",
-                    lines.number()
-                )
-            });
-        };
+        let (line_number, raw_line) = lines.header_line("an end_header line")?;
         let at = |message: String| format!("line {line_number}: {message}");
         let text = std::str::from_utf8(raw_line)
             .map_err(|_| at("the header is not text".into()))?
