@@ -12,32 +12,21 @@ peer and `odt bench` at each margin of the sweep. Checks every ODT distance agai
 certified `d_ref` (1e-9 m, out of range exactly where d_ref is beyond the margin), and prints
 Markdown tables: medians per configuration (all cylinders together, one core), ratios, trajectory
 p50/p99, and the time against the margin."""
-import argparse
 import json
-import pathlib
 import os
 import statistics
 import subprocess
 import sys
+
+import peer_args
 
 MARGINS = [0.1, 0.25, 1.0, 2.0, 5.0]
 RESOLUTIONS = [0.05, 0.02, 0.01]
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--peer", help="the peer's odt_peer binary")
-    ap.add_argument("--scenario")
-    ap.add_argument("--tables-only", action="store_true", help="only print the tables of --out")
-    ap.add_argument("--odt", default=str(pathlib.Path(__file__).resolve().parent.parent / "target/release/odt"))
-    ap.add_argument("--reps", type=int, default=9)
-    ap.add_argument("--out", default="target/bench")
-    args = ap.parse_args()
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    args, out = peer_args.parse(default_reps=9)
     if not args.tables_only:
-        if not (args.peer and args.scenario):
-            ap.error("--peer and --scenario are needed to run")
         run(args, out)
     failures = check(out)
     tables(out)

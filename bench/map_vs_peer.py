@@ -8,7 +8,6 @@ scenario's surface samples and one insertion of its depth cloud, at each resolut
 Runs the peer (OctoMap, single-threaded) and then `odt map bench` on the same file, and prints a
 Markdown table: medians, ratios, occupied leaves of both (the same occupancy), and memory per
 occupied leaf (OctoMap's memoryUsage() as the peer prints it, ODT's live node bytes)."""
-import argparse
 import json
 import pathlib
 import platform
@@ -17,24 +16,14 @@ import statistics
 import subprocess
 import sys
 
+import peer_args
+
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--peer", help="the peer's odt_peer binary")
-    ap.add_argument("--scenario")
-    ap.add_argument("--tables-only", action="store_true", help="only print the tables of --out")
-    ap.add_argument("--odt", default=str(pathlib.Path(__file__).resolve().parent.parent / "target/release/odt"))
-    ap.add_argument("--reps", type=int, default=5)
-    ap.add_argument("--out", default="target/bench")
-    args = ap.parse_args()
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-
+    args, out = peer_args.parse(default_reps=5)
     peer_json = out / "peer_map.json"
     odt_json = out / "odt_map.json"
     if not args.tables_only:
-        if not (args.peer and args.scenario):
-            ap.error("--peer and --scenario are needed to run")
         run(args, out, peer_json, odt_json)
     tables(args, out, peer_json, odt_json)
 
