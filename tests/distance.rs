@@ -159,10 +159,10 @@ fn check(
     if result.status != Status::Ok {
         return;
     }
-    // Never above the true distance by more than 1e-9 m, and within 1e-6 m of it.
+    // Never above the true distance by more than 1e-9 m (rounding), at most 1e-9 m below it.
     let d = result.distance;
     assert!(
-        d <= bounds.upper + 1e-9 && d >= bounds.lower - 1e-6,
+        d <= bounds.upper + 1e-9 && d >= bounds.lower - 1e-9,
         "{what}: reported {d}, reference {bounds:?}"
     );
     assert!(d >= 0.0, "{what}");
@@ -201,12 +201,12 @@ fn check(
     assert!(map.is_occupied(voxel.log_odds));
     let gap = (closest.obstacle_point - closest.cylinder_point).norm();
     assert!(
-        gap >= d - 1e-9 && gap <= d + 1e-6,
-        "{what}: witnesses {gap} apart, reported {d}"
+        gap >= d - 1e-9 && gap <= d + 1e-9,
+        "{what}: witnesses {gap} apart, reported {d} (in collision: one common point)"
     );
     let own = reference.pair(voxel);
     assert!(
-        d >= own.lower - 1e-6 && d <= own.upper + 1e-9,
+        d >= own.lower - 1e-9 && d <= own.upper + 1e-9,
         "{what}: the reported voxel is at {own:?}, reported {d}"
     );
 }
@@ -465,13 +465,7 @@ fn pose(center: Vector3<f64>, axis: Vector3<f64>) -> Isometry3<f64> {
 }
 
 fn single(cylinder: &PlacedCylinder, max_distance: f64) -> CylinderDistance {
-    let query = DistanceQuery {
-        max_distance,
-        method: Method::Search,
-    };
-    query
-        .run(&single_voxel(), &[Some(cylinder.clone())])
-        .cylinders[0]
+    single_on(&single_voxel(), cylinder, max_distance)
 }
 
 #[test]
@@ -531,6 +525,17 @@ fn closed_form_cases() {
                 ),
             },
             g,
+        ),
+        // The side touching the cube's corner alone (projections converge slowly there: the
+        // witnesses must still be one common point).
+        (
+            "side on corner",
+            PlacedCylinder {
+                radius: 0.3f64.hypot(0.4),
+                half_height: 0.2,
+                world_from_cylinder: pose(Vector3::new(-0.3, -0.4, 0.03), Vector3::z()),
+            },
+            0.0,
         ),
         // The end cap lying on the top face: touching.
         (
@@ -1092,4 +1097,56 @@ fn non_finite_log_odds_in_an_ot_file_are_an_error() {
         error.contains("nan.ot") && error.contains(&format!("byte {at}")),
         "{error}"
     );
+}
+
+/// The shipped arm with its flange touching the cell's structure at a voxel's corner (found by the
+/// node's wire tests): projections alone stop 1e-6 m short there, the witnesses must still meet.
+#[test]
+fn the_shipped_flange_touching_a_corner_has_one_common_witness() {
+    use odt::config::{Config, Parameters, NODE_NAME};
+    use odt::robot::RobotModel;
+
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut parameters = Parameters::default();
+    parameters
+        .read_file(&root.join("config/params.yaml"), NODE_NAME)
+        .expect("params");
+    let config = Config::from_parameters(parameters).expect("config");
+    let robot = RobotModel::load(&config.robot).expect("robot");
+    let (map, _) = OccupancyMap::from_config(&config.map, &mut |_, _, _| {}).expect("map");
+    let mut positions = robot.unknown_positions();
+    let joints = [-0.4, 0.05, 0.6, 0.2, 0.8, 0.0];
+    let named: Vec<(String, f64)> = joints
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (format!("joint_{}", i + 1), *v))
+        .collect();
+    robot
+        .set_positions(&mut positions, named.iter().map(|(n, v)| (n.as_str(), *v)))
+        .expect("joints");
+    let placed: Vec<PlacedCylinder> =
+        PlacedCylinder::place_all(robot.cylinders(), &robot.place(&positions))
+            .into_iter()
+            .map(|c| c.expect("every joint is given"))
+            .collect();
+    let flange = placed.last().expect("the flange").clone();
+    let result = single_on(&map, &flange, config.distance.max_distance);
+    assert!(
+        result.in_collision,
+        "the flange touches the structure: {result:?}"
+    );
+    check_all(
+        "shipped flange on a corner",
+        &map,
+        &placed,
+        config.distance.max_distance,
+    );
+}
+
+fn single_on(map: &OccupancyMap, cylinder: &PlacedCylinder, max_distance: f64) -> CylinderDistance {
+    let query = DistanceQuery {
+        max_distance,
+        method: Method::Search,
+    };
+    query.run(map, &[Some(cylinder.clone())]).cylinders[0]
 }

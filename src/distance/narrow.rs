@@ -310,7 +310,7 @@ impl NarrowCylinder {
             }
             // Proximity only answers a request without exact distances.
             GJKResult::Proximity(_) | GJKResult::Intersection => match self.common_point(&cube) {
-                Some((p, q)) => return bound.admits(0.0).then(|| self.contact(p, q)),
+                Some((p, q)) => return bound.admits(0.0).then(|| self.contact(&cube, p, q)),
                 None => self.projected_pair(&cube),
             },
         };
@@ -349,7 +349,18 @@ impl NarrowCylinder {
         Some((p, q))
     }
 
-    fn contact(&self, cylinder_point: Vector, obstacle_point: Vector) -> PairDistance {
+    /// The pair in collision. Its witnesses are one common point where one is found: projections
+    /// converge slowly when the solids only touch, and there a feature of the cube (a corner on
+    /// the cylinder's surface, say) often is that point.
+    fn contact(&self, cube: &LocalCube, p: Vector, q: Vector) -> PairDistance {
+        let (cylinder_point, obstacle_point) = if (q - p).length() <= CONTACT {
+            (p, q)
+        } else {
+            match self.by_features(cube) {
+                (_, upper, fp, fq) if upper < (q - p).length() => (fp, fq),
+                _ => (p, q),
+            }
+        };
         PairDistance {
             distance: 0.0,
             cylinder_point: to_point(self.world_from_local.transform_point(cylinder_point)),
@@ -393,7 +404,7 @@ impl NarrowCylinder {
         // Touching within CONTACT, or a lower bound that cannot tell the pair apart: in
         // collision (the safe side).
         if pair.upper <= CONTACT || distance == 0.0 {
-            return Some(self.contact(p, q));
+            return Some(self.contact(cube, p, q));
         }
         Some(PairDistance {
             distance,
