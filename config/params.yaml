@@ -1,7 +1,9 @@
 # ODT's one configuration: the ROS 2 parameters file of the node `odt`, read by `odt run` and by every subcommand
 # (`--params-file FILE`; flags and `-p NAME:=VALUE` override it). An unknown or mistyped parameter is an error.
 # Relative paths are relative to this file's directory. Units: metres and radians.
-odt:
+# `/**` applies the section to the node whatever it is called (`--ros-args -r __node:=NAME`); a section named
+# `odt:` (or `/NAMESPACE/odt:`) would apply to the node called odt only.
+/**:
   ros__parameters:
     robot:
       # URDF of the robot: kinematics (joints, origins, axes, limits, mimics) and, when no description is given,
@@ -77,3 +79,13 @@ odt:
       # baseline for comparison and not for safety use (it misses a nearest voxel whose centre lies outside that
       # box, even a large pruned leaf the cylinder is inside). Default "search".
       method: search
+    # The ROS 2 node (`odt run`): topics joint_states (in), distances, distance_markers, /diagnostics (out),
+    # services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2 node.
+    node:
+      # How the services are carried over DDS, as the caller's ROS middleware does it: "fastrtps"
+      # (rmw_fastrtps_cpp, ROS 2's default) or "cyclonedds" (rmw_cyclonedds_cpp). Default "fastrtps".
+      service_mapping: fastrtps
+      # No joint state for longer than this is a WARN on /diagnostics, s, > 0. Default 0.5.
+      joint_state_timeout: 0.5
+      # distance_markers (RViz) are published at most this often, Hz, >= 0; 0: never. Default 10.0.
+      marker_rate: 10.0

@@ -9,5 +9,6 @@ pub mod mesh;
 pub mod pcd;
 mod random;
 pub mod robot;
+pub mod ros;
 pub mod scenario;
 mod text_lines;

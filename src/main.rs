@@ -25,6 +25,26 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The ROS 2 node: joint states in, per-cylinder distances out (`--ros-args ...` as rclcpp
+    /// nodes take them: -r __ns:=/NS, -r __node:=NAME, -r FROM:=TO, -p NAME:=VALUE,
+    /// --params-file FILE, --log-level LEVEL). DDS domain from ROS_DOMAIN_ID; ROS_LOCALHOST_ONLY=1
+    /// or ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST keep it on loopback.
+    Run {
+        #[command(flatten)]
+        params: ParamsArgs,
+    },
+    /// Decode a CDR sample of a message type the node uses and encode it again (for the wire
+    /// tests): prints the value as JSON, writes the re-encoded bytes.
+    #[command(hide = true)]
+    Cdr {
+        /// The ROS 2 type, e.g. sensor_msgs/msg/JointState.
+        #[arg(long = "type")]
+        type_name: String,
+        #[arg(long)]
+        input: PathBuf,
+        #[arg(long)]
+        output: PathBuf,
+    },
     /// The robot model: poses from joint values, cylinders derived from a URDF.
     #[command(subcommand)]
     Robot(RobotCommand),
@@ -196,9 +216,14 @@ struct ParamsArgs {
 
 impl ParamsArgs {
     fn parameters(&self) -> Result<Parameters> {
+        self.parameters_of(NODE_NAME)
+    }
+
+    /// The parameters for a node called `node_name` (the sections of the file that apply to it).
+    fn parameters_of(&self, node_name: &str) -> Result<Parameters> {
         let mut parameters = Parameters::default();
         if let Some(file) = &self.params_file {
-            parameters.read_file(file, NODE_NAME)?;
+            parameters.read_file(file, node_name)?;
         }
         for assignment in &self.params {
             parameters.set_from_assignment(assignment)?;
@@ -254,7 +279,9 @@ impl ConfigArgs {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    // `--ros-args ...` is ROS 2's own syntax (rcl's), not clap's: split it off first.
+    let (args, ros_args) = split_ros_args(std::env::args().collect());
+    match run(Cli::parse_from(args).command, ros_args) {
         Ok(()) => ExitCode::SUCCESS,
         // A reader that stopped early (`odt ... | head`) is not an error of ours.
         Err(error)
@@ -271,8 +298,44 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    match cli.command {
+/// The command line without its `--ros-args` sections, and those sections' arguments (`None`
+/// when there is none). A section ends at `--`; what follows belongs to the program again.
+fn split_ros_args(args: Vec<String>) -> (Vec<String>, Option<Vec<String>>) {
+    let mut program = Vec::new();
+    let mut ros: Option<Vec<String>> = None;
+    let mut in_section = false;
+    for arg in args {
+        match arg.as_str() {
+            "--ros-args" => {
+                in_section = true;
+                ros.get_or_insert_with(Vec::new);
+            }
+            "--" if in_section => in_section = false,
+            _ if in_section => ros.get_or_insert_with(Vec::new).push(arg),
+            _ => program.push(arg),
+        }
+    }
+    (program, ros)
+}
+
+fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
+    if ros_args.is_some() && !matches!(command, Command::Run { .. }) {
+        anyhow::bail!("--ros-args is only taken by `odt run`");
+    }
+    match command {
+        Command::Run { params } => cli::node::run(&params, &ros_args.unwrap_or_default()),
+        Command::Cdr {
+            type_name,
+            input,
+            output,
+        } => {
+            let bytes = std::fs::read(&input).with_context(|| format!("{}", input.display()))?;
+            let (value, encoded) = odt::ros::cdr::roundtrip(&type_name, &bytes)
+                .with_context(|| format!("{}", input.display()))?;
+            std::fs::write(&output, encoded).with_context(|| format!("{}", output.display()))?;
+            println!("{}", serde_json::to_string(&value)?);
+            Ok(())
+        }
         Command::Robot(RobotCommand::Poses {
             config,
             joints,

@@ -2,6 +2,7 @@
 
 pub mod distance;
 pub mod map;
+pub mod node;
 
 use anyhow::{Context, Result};
 use odt::robot::{JointPositions, RobotModel};

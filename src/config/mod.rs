@@ -38,6 +38,9 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "map.self_filter_padding",
     "distance.max_distance",
     "distance.method",
+    "node.service_mapping",
+    "node.joint_state_timeout",
+    "node.marker_rate",
 ];
 
 /// The parameters of each CAD model NAME listed in `map.cad.models`, as `map.cad.NAME.<suffix>`.
@@ -86,6 +89,39 @@ pub struct Config {
     pub robot: RobotConfig,
     pub map: MapConfig,
     pub distance: DistanceQuery,
+    pub node: NodeConfig,
+}
+
+/// How ROS 2 services are carried over DDS: each ROS middleware (rmw) does it its own way, and a
+/// client only reaches a server that does it the same way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RequestReplyMapping {
+    /// rmw_fastrtps_cpp, the default rmw of ROS 2.
+    FastRtps,
+    /// rmw_cyclonedds_cpp.
+    CycloneDds,
+}
+
+impl RequestReplyMapping {
+    pub const NAMES: [&'static str; 2] = ["fastrtps", "cyclonedds"];
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "fastrtps" => Some(Self::FastRtps),
+            "cyclonedds" => Some(Self::CycloneDds),
+            _ => None,
+        }
+    }
+}
+
+/// What the ROS 2 node (`odt run`) does beyond the distances.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NodeConfig {
+    pub service_mapping: RequestReplyMapping,
+    /// No joint state for longer than this is a WARN on /diagnostics, s.
+    pub joint_state_timeout: f64,
+    /// `distance_markers` are published at most this often, Hz; 0: never.
+    pub marker_rate: f64,
 }
 
 impl Config {
@@ -111,6 +147,7 @@ impl Config {
         let world_from_root = pose(&mut p, "world_from_root")?;
         let map = map_config(&mut p)?;
         let distance = distance_query(&mut p)?;
+        let node = node_config(&mut p)?;
         let mut known: Vec<String> = KNOWN_PARAMETERS.iter().map(|s| s.to_string()).collect();
         for model in &map.cad_models {
             for suffix in CAD_MODEL_PARAMETERS {
@@ -130,8 +167,28 @@ impl Config {
             },
             map,
             distance,
+            node,
         })
     }
+}
+
+fn node_config(p: &mut ParamReader) -> Result<NodeConfig, ConfigError> {
+    let mapping = p.choice(
+        "node.service_mapping",
+        RequestReplyMapping::NAMES[0],
+        &RequestReplyMapping::NAMES,
+    )?;
+    Ok(NodeConfig {
+        service_mapping: RequestReplyMapping::from_name(&mapping)
+            .unwrap_or(RequestReplyMapping::FastRtps),
+        joint_state_timeout: p.double_between(
+            "node.joint_state_timeout",
+            0.5,
+            0.0,
+            f64::INFINITY,
+        )?,
+        marker_rate: p.double_at_least("node.marker_rate", 10.0, 0.0)?,
+    })
 }
 
 fn distance_query(p: &mut ParamReader) -> Result<DistanceQuery, ConfigError> {

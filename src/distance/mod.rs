@@ -141,11 +141,6 @@ impl CylinderDistance {
             closest: None,
         }
     }
-
-    /// The result for a cylinder when there is no map.
-    pub fn no_map() -> Self {
-        Self::without(Status::NoMap)
-    }
 }
 
 /// The results of one query, in the order of the cylinders asked for.
@@ -158,6 +153,21 @@ pub struct DistanceReport {
 }
 
 impl DistanceReport {
+    /// The report when there is no map: NO_POSE for the cylinders without a pose (the missing
+    /// joint comes first), NO_MAP for the others.
+    pub fn no_map(cylinders: &[Option<PlacedCylinder>]) -> Self {
+        Self {
+            cylinders: cylinders
+                .iter()
+                .map(|c| match c {
+                    None => CylinderDistance::without(Status::NoPose),
+                    Some(_) => CylinderDistance::without(Status::NoMap),
+                })
+                .collect(),
+            voxels_in_region: 0,
+        }
+    }
+
     /// The smallest distance over the cylinders whose status is OK and its cylinder's index.
     pub fn closest(&self) -> Option<(usize, f64)> {
         self.cylinders

@@ -1,5 +1,4 @@
 """Shared fixtures: the odt binary, the real robot data, and helpers to run odt and read its outputs."""
-import json
 import os
 import pathlib
 import subprocess

@@ -6,7 +6,7 @@ import pytest
 import trimesh
 import yourdfpy
 
-from conftest import read_description, rpy_to_matrix, run_odt
+from conftest import read_description, run_odt
 
 INSIDE_TOLERANCE_M = 1e-9
 

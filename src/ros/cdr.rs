@@ -1,0 +1,107 @@
+//! The CDR encoding the node's messages travel in, as ros2-client writes and reads them: a
+//! 4-byte encapsulation header (CDR, little endian) and plain CDR (XCDR1). Exposed so the wire
+//! tests can check each message type against an independent implementation.
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use thiserror::Error;
+
+use ros2_client::dds::rustdds::serialization::{
+    deserialize_from_cdr_with_rep_id, to_writer_with_rep_id, RepresentationIdentifier,
+};
+
+use super::msg;
+
+#[derive(Debug, Error)]
+pub enum CdrError {
+    #[error("{0} bytes is too short for a CDR encapsulation header")]
+    TooShort(usize),
+    #[error("encapsulation {0:02x?} is not CDR (XCDR1) little or big endian")]
+    Encapsulation([u8; 2]),
+    #[error("cannot decode {type_name}: {message}")]
+    Decode { type_name: String, message: String },
+    #[error("{type_name}: {trailing} bytes after the message")]
+    Trailing { type_name: String, trailing: usize },
+    #[error("cannot encode: {0}")]
+    Encode(String),
+    #[error("unknown type '{0}' (known: {known})", known = TYPE_NAMES.join(", "))]
+    UnknownType(String),
+}
+
+const CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// The bytes a publisher sends for `value`, encapsulation header first.
+pub fn encode<T: Serialize>(value: &T) -> Result<Vec<u8>, CdrError> {
+    let mut bytes = CDR_LE.to_vec();
+    to_writer_with_rep_id(&mut bytes, value, RepresentationIdentifier::CDR_LE)
+        .map_err(|e| CdrError::Encode(e.to_string()))?;
+    Ok(bytes)
+}
+
+/// Decodes a whole sample; bytes left over beyond CDR's final padding are an error.
+pub fn decode<T: DeserializeOwned>(bytes: &[u8], type_name: &str) -> Result<T, CdrError> {
+    if bytes.len() < 4 {
+        return Err(CdrError::TooShort(bytes.len()));
+    }
+    let encoding = match [bytes[0], bytes[1]] {
+        [0x00, 0x01] => RepresentationIdentifier::CDR_LE,
+        [0x00, 0x00] => RepresentationIdentifier::CDR_BE,
+        other => return Err(CdrError::Encapsulation(other)),
+    };
+    let body = &bytes[4..];
+    let (value, used) =
+        deserialize_from_cdr_with_rep_id::<T>(body, encoding).map_err(|e| CdrError::Decode {
+            type_name: type_name.into(),
+            message: e.to_string(),
+        })?;
+    // A writer pads the sample to a multiple of 4 bytes.
+    if body.len() - used.min(body.len()) >= 4 {
+        return Err(CdrError::Trailing {
+            type_name: type_name.into(),
+            trailing: body.len() - used,
+        });
+    }
+    Ok(value)
+}
+
+/// Every type [`roundtrip`] knows, by its ROS 2 name.
+pub const TYPE_NAMES: &[&str] = &[
+    "sensor_msgs/msg/JointState",
+    "odt_msgs/msg/CylinderDistance",
+    "odt_msgs/msg/DistanceArray",
+    "visualization_msgs/msg/MarkerArray",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "odt_msgs/srv/SaveMap_Request",
+    "odt_msgs/srv/SaveMap_Response",
+    "std_srvs/srv/Empty_Request",
+    "std_srvs/srv/Empty_Response",
+];
+
+fn roundtrip_as<T: Serialize + DeserializeOwned>(
+    bytes: &[u8],
+    type_name: &str,
+) -> Result<(serde_json::Value, Vec<u8>), CdrError> {
+    let value: T = decode(bytes, type_name)?;
+    let json = serde_json::to_value(&value).map_err(|e| CdrError::Encode(e.to_string()))?;
+    Ok((json, encode(&value)?))
+}
+
+/// Decodes a sample of the named type and encodes it again: the value (as JSON, with the
+/// `.msg` field names; NaN and infinities as null) and the re-encoded bytes.
+pub fn roundtrip(type_name: &str, bytes: &[u8]) -> Result<(serde_json::Value, Vec<u8>), CdrError> {
+    match type_name {
+        "sensor_msgs/msg/JointState" => roundtrip_as::<msg::JointState>(bytes, type_name),
+        "odt_msgs/msg/CylinderDistance" => roundtrip_as::<msg::CylinderDistance>(bytes, type_name),
+        "odt_msgs/msg/DistanceArray" => roundtrip_as::<msg::DistanceArray>(bytes, type_name),
+        "visualization_msgs/msg/MarkerArray" => roundtrip_as::<msg::MarkerArray>(bytes, type_name),
+        "diagnostic_msgs/msg/DiagnosticArray" => {
+            roundtrip_as::<msg::DiagnosticArray>(bytes, type_name)
+        }
+        "odt_msgs/srv/SaveMap_Request" => roundtrip_as::<msg::SaveMapRequest>(bytes, type_name),
+        "odt_msgs/srv/SaveMap_Response" => roundtrip_as::<msg::SaveMapResponse>(bytes, type_name),
+        "std_srvs/srv/Empty_Request" | "std_srvs/srv/Empty_Response" => {
+            roundtrip_as::<msg::Empty>(bytes, type_name)
+        }
+        other => Err(CdrError::UnknownType(other.into())),
+    }
+}

@@ -1,0 +1,637 @@
+//! `odt run`: the ROS 2 node on ros2-client (RustDDS). Joint states in; distances, markers and
+//! diagnostics out; the map services. Everything it computes comes from the [`Tracker`].
+
+use std::collections::HashMap;
+use std::net::{IpAddr, Ipv4Addr};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use futures::stream::FuturesUnordered;
+use futures::{FutureExt, StreamExt};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::{NodeLoggingHandle, RosoutRaw, ServiceMapping};
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{
+    Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, RmwRequestId,
+    ServiceTypeName,
+};
+use thiserror::Error;
+
+use crate::config::{Config, RequestReplyMapping};
+
+use super::msg::{
+    DiagnosticArray, DiagnosticStatus, Empty, Header, JointState, KeyValue, RosMessage,
+    SaveMapRequest, SaveMapResponse, Time,
+};
+use super::names::{LogLevel, NameError, NodeNames};
+use super::tracker::{Tracker, TrackerError};
+
+/// Where the node's DDS traffic may go, from the ROS 2 environment variables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DdsSettings {
+    /// `ROS_DOMAIN_ID`, 0 when unset.
+    pub domain_id: u16,
+    /// `ROS_LOCALHOST_ONLY=1` or `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: loopback only.
+    pub localhost_only: bool,
+}
+
+/// The largest domain id whose ports fit in UDP (RTPS port mapping with the default gains).
+const MAX_DOMAIN_ID: u16 = 232;
+
+impl DdsSettings {
+    /// Reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE` through
+    /// `var` (the caller owns the environment).
+    pub fn from_environment(var: impl Fn(&str) -> Option<String>) -> Result<Self, NodeError> {
+        let bad = |variable: &str, message: String| NodeError::Environment {
+            variable: variable.into(),
+            message,
+        };
+        let domain_id = match var("ROS_DOMAIN_ID").map(|v| v.trim().to_string()) {
+            None => 0,
+            Some(v) if v.is_empty() => 0,
+            Some(v) => v
+                .parse::<u16>()
+                .ok()
+                .filter(|&d| d <= MAX_DOMAIN_ID)
+                .ok_or_else(|| {
+                    bad(
+                        "ROS_DOMAIN_ID",
+                        format!("'{v}' is not a domain id (an integer from 0 to {MAX_DOMAIN_ID})"),
+                    )
+                })?,
+        };
+        let localhost_flag = match var("ROS_LOCALHOST_ONLY").as_deref().map(str::trim) {
+            None | Some("") | Some("0") => false,
+            Some("1") => true,
+            Some(other) => {
+                return Err(bad(
+                    "ROS_LOCALHOST_ONLY",
+                    format!("'{other}' is neither 0 nor 1"),
+                ))
+            }
+        };
+        let range = var("ROS_AUTOMATIC_DISCOVERY_RANGE").map(|v| v.trim().to_ascii_uppercase());
+        let localhost_range = match range.as_deref() {
+            None | Some("") | Some("SUBNET") | Some("SYSTEM_DEFAULT") => false,
+            // OFF allows no automatic discovery at all; loopback only is the nearest ODT offers.
+            Some("LOCALHOST") | Some("OFF") => true,
+            Some(other) => {
+                return Err(bad(
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                    format!("'{other}' is not one of SUBNET, LOCALHOST, OFF, SYSTEM_DEFAULT"),
+                ))
+            }
+        };
+        Ok(Self {
+            domain_id,
+            localhost_only: localhost_flag || localhost_range,
+        })
+    }
+}
+
+/// How the node is started: its names, its DDS domain and its logging.
+#[derive(Clone, Debug)]
+pub struct NodeSettings {
+    pub names: NodeNames,
+    pub dds: DdsSettings,
+    pub log_level: LogLevel,
+    pub rosout_logs: bool,
+    pub stdout_logs: bool,
+}
+
+/// Why the node could not start.
+#[derive(Debug, Error)]
+pub enum NodeError {
+    #[error("environment variable {variable}: {message}")]
+    Environment { variable: String, message: String },
+    #[error("DDS: {0}")]
+    Dds(String),
+    #[error(transparent)]
+    Name(#[from] NameError),
+    #[error(transparent)]
+    Tracker(#[from] TrackerError),
+}
+
+fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
+    move |e| NodeError::Dds(format!("{what}: {e}"))
+}
+
+/// Repeated warnings are told at most this often, with the count of those not told.
+const THROTTLE: Duration = Duration::from_secs(5);
+
+/// Joint states taken at once before the distances are computed: bounds a batch when they arrive
+/// faster than they are read.
+const MAX_BATCH: usize = 1000;
+
+/// Log lines to stderr and /rosout, repeated ones throttled.
+struct Logger {
+    rosout: Option<NodeLoggingHandle>,
+    name: String,
+    level: LogLevel,
+    stdout: bool,
+    throttled: HashMap<&'static str, (Instant, u64)>,
+}
+
+impl Logger {
+    fn log(&self, level: LogLevel, text: &str) {
+        if level < self.level {
+            return;
+        }
+        if self.stdout {
+            eprintln!("[{}] [{}]: {text}", level.name(), self.name);
+        }
+        if let Some(handle) = &self.rosout {
+            let ros_level = match level {
+                LogLevel::Debug => ros2_client::log::LogLevel::Debug,
+                LogLevel::Info => ros2_client::log::LogLevel::Info,
+                LogLevel::Warn => ros2_client::log::LogLevel::Warn,
+                LogLevel::Error => ros2_client::log::LogLevel::Error,
+                LogLevel::Fatal => ros2_client::log::LogLevel::Fatal,
+            };
+            handle.rosout_raw(
+                ros2_client::builtin_interfaces::Time::now(),
+                ros_level,
+                &self.name,
+                text,
+                file!(),
+                "odt::ros::node",
+                line!(),
+            );
+        }
+    }
+
+    /// Logs at most once per [`THROTTLE`] for each `key`.
+    fn throttled(&mut self, key: &'static str, level: LogLevel, text: &str) {
+        let now = Instant::now();
+        match self.throttled.get_mut(key) {
+            Some((last, suppressed)) if now.duration_since(*last) < THROTTLE => *suppressed += 1,
+            entry => {
+                let suppressed = entry.map_or(0, |(_, s)| *s);
+                let text = if suppressed > 0 {
+                    format!("{text} ({suppressed} more like it since the last report)")
+                } else {
+                    text.to_string()
+                };
+                self.log(level, &text);
+                self.throttled.insert(key, (now, 0));
+            }
+        }
+    }
+}
+
+fn qos(reliability: Reliability, depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(reliability)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+fn reliable(depth: usize) -> QosProfile {
+    qos(
+        Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        },
+        depth,
+    )
+}
+
+fn type_name<M: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+fn now_stamp() -> Time {
+    let since_epoch = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    Time {
+        sec: i32::try_from(since_epoch.as_secs()).unwrap_or(i32::MAX),
+        nanosec: since_epoch.subsec_nanos(),
+    }
+}
+
+/// Runs the node until `shutdown` receives (or its sender is dropped).
+pub fn run(
+    config: &Config,
+    settings: &NodeSettings,
+    shutdown: smol::channel::Receiver<()>,
+) -> Result<(), NodeError> {
+    let names = &settings.names;
+    let (mut tracker, map_warnings) = Tracker::load(config)?;
+
+    let mut participant = DomainParticipantBuilder::new(settings.dds.domain_id);
+    if settings.dds.localhost_only {
+        participant = participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    let participant = participant
+        .build()
+        .map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
+    let context = Context::from_domain_participant(participant).map_err(dds_error("context"))?;
+    let node_name = NodeName::new(&names.namespace, &names.node)
+        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
+    let mut node = context
+        .new_node(
+            node_name,
+            NodeOptions::new().enable_rosout(settings.rosout_logs),
+        )
+        .map_err(|e| NodeError::Dds(format!("node: {e}")))?;
+    let mut log = Logger {
+        rosout: settings.rosout_logs.then(|| node.logging_handle()),
+        name: names.fully_qualified(),
+        level: settings.log_level,
+        stdout: settings.stdout_logs,
+        throttled: HashMap::new(),
+    };
+    for warning in &map_warnings {
+        log.log(LogLevel::Warn, &format!("map: {warning}"));
+    }
+
+    let topic_name = |name: &str| -> Result<Name, NodeError> {
+        let resolved = names.resolve(name)?;
+        Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
+    };
+    // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
+    let joint_qos = qos(Reliability::BestEffort, 100);
+    let joint_topic = node
+        .create_topic(
+            &topic_name("joint_states")?,
+            type_name::<JointState>(),
+            &joint_qos,
+        )
+        .map_err(dds_error("topic joint_states"))?;
+    let joint_states = node
+        .create_subscription::<JointState>(&joint_topic, Some(joint_qos))
+        .map_err(dds_error("subscription joint_states"))?;
+    let publisher = |node: &mut ros2_client::dds::Node, name: &str, qos: QosProfile, ty| {
+        let topic = node
+            .create_topic(&topic_name(name)?, ty, &qos)
+            .map_err(dds_error(name))?;
+        Ok::<_, NodeError>((topic, qos))
+    };
+    let (distance_topic, distance_qos) = publisher(
+        &mut node,
+        "distances",
+        reliable(10),
+        type_name::<super::msg::DistanceArray>(),
+    )?;
+    let distances = node
+        .create_publisher::<super::msg::DistanceArray>(&distance_topic, Some(distance_qos))
+        .map_err(dds_error("publisher distances"))?;
+    let (marker_topic, marker_qos) = publisher(
+        &mut node,
+        "distance_markers",
+        reliable(1),
+        type_name::<super::msg::MarkerArray>(),
+    )?;
+    let markers = node
+        .create_publisher::<super::msg::MarkerArray>(&marker_topic, Some(marker_qos))
+        .map_err(dds_error("publisher distance_markers"))?;
+    let (diagnostics_topic, diagnostics_qos) = publisher(
+        &mut node,
+        "/diagnostics",
+        reliable(10),
+        type_name::<DiagnosticArray>(),
+    )?;
+    let diagnostics = node
+        .create_publisher::<DiagnosticArray>(&diagnostics_topic, Some(diagnostics_qos))
+        .map_err(dds_error("publisher /diagnostics"))?;
+
+    let mapping = match config.node.service_mapping {
+        RequestReplyMapping::FastRtps => ServiceMapping::Enhanced,
+        RequestReplyMapping::CycloneDds => ServiceMapping::Cyclone,
+    };
+    let save_map = node
+        .create_server::<SaveMapRequest, SaveMapResponse>(
+            mapping,
+            &topic_name("~/save_map")?,
+            &ServiceTypeName::new("odt_msgs", "SaveMap"),
+            reliable(10),
+            reliable(10),
+        )
+        .map_err(dds_error("service ~/save_map"))?;
+    let clear_map = node
+        .create_server::<Empty, Empty>(
+            mapping,
+            &topic_name("~/clear_map")?,
+            &ServiceTypeName::new("std_srvs", "Empty"),
+            reliable(10),
+            reliable(10),
+        )
+        .map_err(dds_error("service ~/clear_map"))?;
+
+    // The spinner serves graph discovery and the parameter services on its own thread.
+    let spinner = node.spinner().map_err(dds_error("spinner"))?;
+    std::thread::spawn(move || smol::block_on(spinner.spin()));
+
+    let robot = tracker.robot();
+    log.log(
+        LogLevel::Info,
+        &format!(
+            "tracking {} cylinders of {} {} in frame '{}' on DDS domain {}{}; map revision {}",
+            robot.cylinders().len(),
+            robot.brand,
+            robot.model,
+            robot.world_frame,
+            settings.dds.domain_id,
+            if settings.dds.localhost_only {
+                " (localhost only)"
+            } else {
+                ""
+            },
+            tracker.map().map_or(0, |m| m.revision),
+        ),
+    );
+    let world_frame = robot.world_frame.clone();
+    let hardware_id = format!("{} {}", robot.brand, robot.model);
+    let started = Instant::now();
+    let marker_period = (config.node.marker_rate > 0.0)
+        .then(|| Duration::from_secs_f64((1.0 / config.node.marker_rate).min(1e6)));
+    let mut last_markers: Option<Instant> = None;
+    let mut latencies: Vec<f64> = Vec::new();
+    let mut dropped_at_last_report = 0;
+
+    smol::block_on(async {
+        let mut joint_stream = std::pin::pin!(joint_states.async_stream());
+        let mut save_requests = std::pin::pin!(save_map.receive_request_stream());
+        let mut clear_requests = std::pin::pin!(clear_map.receive_request_stream());
+        let mut diagnostics_timer = smol::Timer::interval(Duration::from_secs(1));
+        let mut pending_saves = FuturesUnordered::new();
+        loop {
+            futures::select! {
+                first = joint_stream.select_next_some() => {
+                    let arrival = Instant::now();
+                    let mut batch = vec![first];
+                    while batch.len() < MAX_BATCH {
+                        match joint_states.take() {
+                            Ok(Some(sample)) => batch.push(Ok(sample)),
+                            Ok(None) => break,
+                            Err(e) => batch.push(Err(e)),
+                        }
+                    }
+                    let mut newest: Option<Header> = None;
+                    let mut used = 0u64;
+                    for sample in batch {
+                        let state = match sample {
+                            Ok((state, info)) => {
+                                tracker.note_sequence(
+                                    info.publisher_gid().as_bytes(),
+                                    info.sequence_number(),
+                                );
+                                state
+                            }
+                            Err(e) => {
+                                tracker.count_undecodable();
+                                log.throttled("undecodable", LogLevel::Warn,
+                                    &format!("joint_states: a message could not be read, dropped: {e}"));
+                                continue;
+                            }
+                        };
+                        match tracker.apply(&state) {
+                            Ok(accepted) => {
+                                used += 1;
+                                newest = Some(state.header);
+                                if !accepted.ignored.is_empty() {
+                                    log.throttled("unknown_joints", LogLevel::Warn, &format!(
+                                        "joint_states: names that are not movable joints of the robot ignored: {}",
+                                        accepted.ignored.join(", ")));
+                                }
+                                for warning in &accepted.warnings {
+                                    log.throttled("joint_warning", LogLevel::Warn,
+                                        &format!("joint_states: {warning}"));
+                                }
+                            }
+                            Err(rejection) => log.throttled(rejection.kind(), LogLevel::Warn,
+                                &format!("joint_states: message dropped: {rejection}")),
+                        }
+                    }
+                    let Some(header) = newest else { continue };
+                    tracker.counters.joint_states_skipped += used - 1;
+                    let header = Header { stamp: header.stamp, frame_id: world_frame.clone() };
+                    let (mut message, placed, report) = tracker.distances(header);
+                    message.latency = arrival.elapsed().as_secs_f64();
+                    let marker_header = message.header.clone();
+                    latencies.push(message.latency);
+                    match distances.publish(message) {
+                        Ok(()) => tracker.counters.distances_published += 1,
+                        Err(e) => log.throttled("publish", LogLevel::Error,
+                            &format!("distances: could not publish: {e}")),
+                    }
+                    if let Some(period) = marker_period {
+                        if last_markers.is_none_or(|t| t.elapsed() >= period) {
+                            last_markers = Some(Instant::now());
+                            let array = tracker.markers(&marker_header, &placed, &report);
+                            if let Err(e) = markers.publish(array) {
+                                log.throttled("markers", LogLevel::Warn,
+                                    &format!("distance_markers: could not publish: {e}"));
+                            }
+                        }
+                    }
+                }
+                request = save_requests.select_next_some() => match request {
+                    Ok((id, request)) => {
+                        let map = tracker.map().map(|m| m.map.clone());
+                        pending_saves.push(save(id, request, map).boxed());
+                    }
+                    Err(e) => log.throttled("save_request", LogLevel::Warn,
+                        &format!("~/save_map: a request could not be read: {e}")),
+                },
+                saved = pending_saves.select_next_some() => {
+                    let (id, response): (RmwRequestId, SaveMapResponse) = saved;
+                    log.log(if response.success { LogLevel::Info } else { LogLevel::Warn },
+                        &format!("~/save_map: {}", response.message));
+                    if let Err(e) = save_map.send_response(id, response) {
+                        log.log(LogLevel::Warn, &format!("~/save_map: could not reply: {e:?}"));
+                    }
+                }
+                request = clear_requests.select_next_some() => match request {
+                    Ok((id, _)) => {
+                        match tracker.clear_map() {
+                            Ok(()) => log.log(LogLevel::Info, &format!(
+                                "~/clear_map: map cleared, revision {}: NO_MAP until it has data again",
+                                tracker.map().map_or(0, |m| m.revision))),
+                            Err(e) => log.log(LogLevel::Error, &format!("~/clear_map: {e}")),
+                        }
+                        if let Err(e) = clear_map.send_response(id, Empty::default()) {
+                            log.log(LogLevel::Warn, &format!("~/clear_map: could not reply: {e:?}"));
+                        }
+                    }
+                    Err(e) => log.throttled("clear_request", LogLevel::Warn,
+                        &format!("~/clear_map: a request could not be read: {e}")),
+                },
+                _ = diagnostics_timer.next().fuse() => {
+                    let status = diagnostic_status(&tracker, config, &latencies,
+                        dropped_at_last_report, started, &names.node, &hardware_id);
+                    dropped_at_last_report = tracker.counters.joint_states_dropped;
+                    latencies.clear();
+                    let array = DiagnosticArray {
+                        header: Header { stamp: now_stamp(), frame_id: String::new() },
+                        status: vec![status],
+                    };
+                    if let Err(e) = diagnostics.publish(array) {
+                        log.throttled("diagnostics", LogLevel::Warn,
+                            &format!("/diagnostics: could not publish: {e}"));
+                    }
+                }
+                _ = shutdown.recv().fuse() => break,
+            }
+        }
+    });
+    log.log(LogLevel::Info, "shutting down");
+    node.stop_spinner();
+    Ok(())
+}
+
+/// Writes the map for `~/save_map` off the node's loop: distances go on meanwhile.
+async fn save(
+    id: RmwRequestId,
+    request: SaveMapRequest,
+    map: Option<std::sync::Arc<crate::map::OccupancyMap>>,
+) -> (RmwRequestId, SaveMapResponse) {
+    let path = PathBuf::from(&request.path);
+    let failure = |message: String| SaveMapResponse {
+        success: false,
+        message,
+    };
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let response = match (map, extension.as_deref()) {
+        (None, _) => failure("there is no map to save".into()),
+        (_, Some("bt" | "ot")) if request.path.is_empty() => failure("the path is empty".into()),
+        (Some(map), Some("bt" | "ot")) => {
+            let target = path.clone();
+            match smol::unblock(move || map.write_file(&target)).await {
+                Ok(()) => SaveMapResponse {
+                    success: true,
+                    message: format!("map written to {}", path.display()),
+                },
+                Err(e) => failure(e.to_string()),
+            }
+        }
+        _ => failure(format!(
+            "'{}': the path must end in .bt (occupied/free) or .ot (with log-odds)",
+            request.path
+        )),
+    };
+    (id, response)
+}
+
+/// The node's health for /diagnostics: ERROR when no distance can be computed, WARN when joint
+/// states are late or dropped or some cylinders have no pose, OK otherwise.
+fn diagnostic_status(
+    tracker: &Tracker,
+    config: &Config,
+    latencies: &[f64],
+    dropped_before: u64,
+    started: Instant,
+    node: &str,
+    hardware_id: &str,
+) -> DiagnosticStatus {
+    let counters = tracker.counters;
+    let joint_age = tracker.last_joint_state.map(|t| t.elapsed().as_secs_f64());
+    let map = tracker.map();
+    let without_pose = tracker.cylinders_without_pose();
+    let cylinders = tracker.robot().cylinders().len();
+    let timeout = config.node.joint_state_timeout;
+    let mut problems: Vec<(u8, String)> = Vec::new();
+    if !map.is_some_and(|m| m.known) {
+        problems.push((
+            DiagnosticStatus::ERROR,
+            "no map: every distance is NO_MAP".into(),
+        ));
+    }
+    match joint_age {
+        None if started.elapsed().as_secs_f64() > timeout => {
+            problems.push((DiagnosticStatus::WARN, "no joint state received yet".into()))
+        }
+        Some(age) if age > timeout => problems.push((
+            DiagnosticStatus::WARN,
+            format!("no joint state for {age:.2} s (timeout {timeout} s)"),
+        )),
+        _ => {}
+    }
+    if joint_age.is_some() && without_pose == cylinders && cylinders > 0 {
+        problems.push((
+            DiagnosticStatus::ERROR,
+            "no cylinder has a pose: the joint states name none of their joints".into(),
+        ));
+    } else if joint_age.is_some() && without_pose > 0 {
+        problems.push((
+            DiagnosticStatus::WARN,
+            format!("{without_pose} of {cylinders} cylinders have no pose (NO_POSE)"),
+        ));
+    }
+    if counters.joint_states_dropped > dropped_before {
+        problems.push((
+            DiagnosticStatus::WARN,
+            format!(
+                "{} joint states dropped in the last period",
+                counters.joint_states_dropped - dropped_before
+            ),
+        ));
+    }
+    let level = problems
+        .iter()
+        .map(|(l, _)| *l)
+        .max()
+        .unwrap_or(DiagnosticStatus::OK);
+    let message = if problems.is_empty() {
+        "tracking".to_string()
+    } else {
+        problems
+            .iter()
+            .map(|(_, m)| m.as_str())
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    let seconds = |v: Option<f64>| v.map_or("never".to_string(), |s| format!("{s:.6}"));
+    let max_latency = latencies
+        .iter()
+        .copied()
+        .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))));
+    let values = [
+        ("joint_state_age_s", seconds(joint_age)),
+        (
+            "map_age_s",
+            seconds(map.map(|m| m.updated.elapsed().as_secs_f64())),
+        ),
+        ("map_revision", map.map_or(0, |m| m.revision).to_string()),
+        (
+            "joint_states_received",
+            counters.joint_states_received.to_string(),
+        ),
+        (
+            "joint_states_dropped",
+            counters.joint_states_dropped.to_string(),
+        ),
+        (
+            "joint_states_skipped",
+            counters.joint_states_skipped.to_string(),
+        ),
+        ("joint_states_lost", counters.joint_states_lost.to_string()),
+        (
+            "joint_states_with_unknown_names",
+            counters.joint_states_with_unknown_names.to_string(),
+        ),
+        (
+            "distances_published",
+            counters.distances_published.to_string(),
+        ),
+        ("distances_in_last_period", latencies.len().to_string()),
+        ("max_latency_in_last_period_s", seconds(max_latency)),
+        ("cylinders_without_pose", without_pose.to_string()),
+    ]
+    .into_iter()
+    .map(|(key, value)| KeyValue {
+        key: key.into(),
+        value,
+    })
+    .collect();
+    DiagnosticStatus {
+        level,
+        name: format!("{node}: distance tracker"),
+        message,
+        hardware_id: hardware_id.into(),
+        values,
+    }
+}

@@ -1,0 +1,102 @@
+"""The real `odt run` node in a child process, and a Cyclone DDS client that plays the rclpy test script:
+publishes joint states, collects what the node publishes. Used by the node tests and the latency benchmark;
+every user runs inside tests/netns-run (ros_wire refuses DDS anywhere else)."""
+import os
+import pathlib
+import signal
+import subprocess
+import time
+
+import ros_wire as w
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+SHIPPED_PARAMS = REPO / "config" / "params.yaml"
+SHIPPED_URDF = REPO / "config" / "robots" / "kr210" / "kr210.urdf"
+SHIPPED_DESCRIPTION = REPO / "config" / "robots" / "kr210" / "kr210.xml"
+SHIPPED_JOINTS = [f"joint_{i}" for i in range(1, 7)]
+TIMEOUT = 30.0  # s; only for giving up, never an assertion about speed
+
+
+class OdtNode:
+    """`odt run` with the tests' service mapping (rmw_cyclonedds's), its output kept in a log file."""
+
+    def __init__(self, odt_bin, log_path, params_file=SHIPPED_PARAMS, ros_args=(), env=None,
+                 service_mapping="cyclonedds"):
+        self.args = [str(odt_bin), "run", "--params-file", str(params_file), "--ros-args",
+                     "-p", f"node.service_mapping:={service_mapping}", *map(str, ros_args)]
+        self.log_path = pathlib.Path(log_path)
+        self._log = open(self.log_path, "w")
+        full_env = {k: v for k, v in os.environ.items() if not k.startswith("ROS_")}
+        full_env.update(env or {})
+        self.proc = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT, env=full_env)
+
+    def output(self):
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text()
+
+    def running(self):
+        return self.proc.poll() is None
+
+    def stop(self, sig=signal.SIGTERM, timeout=TIMEOUT):
+        """Sends `sig` and returns the exit code (killing the node if it does not exit in `timeout` s)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+                raise AssertionError(f"odt run did not exit on {sig!r}:\n{self.output()}")
+        self._log.close()
+        return self.proc.returncode
+
+
+class Client:
+    """Joint states to the node, its distances (and whatever else is asked for) back."""
+
+    def __init__(self, dds, joint_states="/joint_states", distances="/distances", reliable=True):
+        self.dds = dds
+        self.joint_writer = w.writer(dds, w.topic_name(joint_states), w.JointState, reliable=reliable)
+        self.distance_reader = w.reader(dds, w.topic_name(distances), w.DistanceArray, depth=1000)
+        self._stamp = 0
+
+    def wait_for_node(self, timeout=TIMEOUT):
+        w.wait_matched(self.joint_writer, timeout)
+        w.wait_matched(self.distance_reader, timeout)
+
+    def next_stamp(self):
+        """A stamp no earlier message used: (sec, nanosec)."""
+        self._stamp += 1
+        return w.Time(sec=1_000 + self._stamp, nanosec=self._stamp * 1_000)
+
+    def send(self, names, positions, stamp=None, velocity=(), effort=()):
+        stamp = stamp or self.next_stamp()
+        self.joint_writer.write(w.JointState(header=w.Header(stamp=stamp, frame_id="base_link"),
+                                             name=list(names), position=list(positions),
+                                             velocity=list(velocity), effort=list(effort)))
+        return stamp
+
+    def answer(self, stamp, timeout=TIMEOUT):
+        """The DistanceArray whose header carries `stamp` (earlier ones are dropped)."""
+        got = w.take_until(self.distance_reader,
+                           lambda s: any(m.header.stamp == stamp for m in s), timeout)
+        return next(m for m in got if m.header.stamp == stamp)
+
+    def ask(self, names, positions, timeout=TIMEOUT):
+        return self.answer(self.send(names, positions), timeout)
+
+    def drain(self):
+        return [s for s in self.distance_reader.take(N=100_000) if not isinstance(s, w.InvalidSample)]
+
+
+def wait_until(predicate, timeout=TIMEOUT, step=0.05):
+    """Polls `predicate` until true (returns its value) or raises TimeoutError."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise TimeoutError("condition not met")
+        time.sleep(step)

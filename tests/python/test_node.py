@@ -1,0 +1,481 @@
+"""The ROS 2 node at the wire level, as an rclpy test script would check it: the real `odt run` binary, a
+Cyclone DDS client (the DDS of rmw_cyclonedds_cpp), every published distance and witness point checked
+against the tests' own certified reference (distance_reference) over the occupied voxels of the map the
+node saved through ~/save_map, read by octomap-python; cylinder poses by yourdfpy. Runs inside
+tests/netns-run (loopback only)."""
+import math
+import random
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import ros_wire as w
+from distance_reference import cylinder_world_poses, nearest_voxel, occupied_voxels_from_bt, read_octree
+from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, TIMEOUT, Client, OdtNode,
+                          wait_until)
+
+# ODT's distances are certified: never above the true distance, at most 1e-9 m below it.
+ACCURACY = 1e-9
+# Points are compared with this slack for rounding (the geometry is in metres, at most a few metres out).
+POINT_SLACK = 1e-9
+SHIPPED_MARGIN = 0.5
+WORLD_FRAME = "world"
+
+
+@pytest.fixture
+def nodes(odt_bin, tmp_path):
+    """Starts nodes (`nodes(ros_args=..., env=...)`); each still running at the end must exit cleanly on
+    SIGTERM."""
+    started = []
+
+    def start(**kwargs):
+        node = OdtNode(odt_bin, tmp_path / f"node{len(started)}.log", **kwargs)
+        started.append(node)
+        return node
+
+    yield start
+    for node in started:
+        if node.running():
+            rc = node.stop()
+            assert rc == 0, node.output()
+
+
+@pytest.fixture
+def dds():
+    return w.Dds()
+
+
+def kr210_limits():
+    import yourdfpy
+    urdf = yourdfpy.URDF.load(str(SHIPPED_URDF), build_scene_graph=False, load_meshes=False)
+    return {name: (urdf.joint_map[name].limit.lower, urdf.joint_map[name].limit.upper) for name in SHIPPED_JOINTS}
+
+
+def random_configurations(n, seed):
+    rng = random.Random(seed)
+    limits = kr210_limits()
+    # The README's configuration (the flange near the cell's structure) and the home pose, then random ones.
+    configs = [dict(zip(SHIPPED_JOINTS, [0.1, 0.05, 0.6, 0.2, 0.8, 0.0])), dict.fromkeys(SHIPPED_JOINTS, 0.0)]
+    configs += [{j: rng.uniform(*limits[j]) for j in SHIPPED_JOINTS} for _ in range(n)]
+    return configs
+
+
+def save_map(dds, service, path):
+    client = w.ServiceClient(dds, service, w.SaveMap_Request, w.SaveMap_Response)
+    reply = client.call(str(path), timeout=TIMEOUT)
+    return reply
+
+
+def point(p):
+    return np.array([p.x, p.y, p.z])
+
+
+def is_nan_point(p):
+    return all(math.isnan(v) for v in (p.x, p.y, p.z))
+
+
+def check_distances(message, positions, voxels, margin, stats=None):
+    """Every cylinder of `message` against the reference at `positions` (a dict of the joints given so
+    far). Returns the number of cylinders whose within-margin decision the reference leaves open."""
+    centers, edges = voxels
+    reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
+    assert message.header.frame_id == WORLD_FRAME
+    assert [c.cylinder for c in message.cylinders] == [r["name"] for r in reference]
+    assert [c.link for c in message.cylinders] == [r["link"] for r in reference]
+    assert message.max_distance == margin
+    assert math.isfinite(message.latency) and message.latency > 0
+    ambiguous = 0
+    ok = []
+    for got, ref in zip(message.cylinders, reference):
+        pose = ref["world_from_cylinder"]
+        if pose is None:
+            assert got.status == w.CylinderDistance.NO_POSE, got
+            assert math.isnan(got.distance) and not got.in_collision
+            assert is_nan_point(got.cylinder_point) and is_nan_point(got.obstacle_point)
+            continue
+        nearest = nearest_voxel(pose, ref["radius"], ref["half_height"], centers, edges, margin)
+        if nearest is None:
+            assert got.status == w.CylinderDistance.OUT_OF_RANGE, (got, ref["name"])
+            assert got.distance == math.inf and not got.in_collision
+            assert is_nan_point(got.cylinder_point) and is_nan_point(got.voxel_center)
+            assert math.isnan(got.voxel_size)
+            continue
+        if nearest.ambiguous:
+            ambiguous += 1
+            continue
+        assert got.status == w.CylinderDistance.OK, (got, ref["name"], nearest.lower)
+        assert nearest.lower - ACCURACY <= got.distance <= nearest.upper + 1e-12, (ref["name"], got.distance,
+                                                                                 nearest.lower, nearest.upper)
+        assert got.in_collision == (got.distance == 0.0)
+        if got.in_collision:
+            assert nearest.lower <= 1e-12
+        # The witness on the cylinder lies in the cylinder, the one on the voxel in the voxel, and they are
+        # the distance apart.
+        local = np.linalg.inv(pose) @ np.append(point(got.cylinder_point), 1.0)
+        assert abs(local[2]) <= ref["half_height"] + POINT_SLACK
+        assert math.hypot(local[0], local[1]) <= ref["radius"] + POINT_SLACK
+        center, size = point(got.voxel_center), got.voxel_size
+        assert np.all(np.abs(point(got.obstacle_point) - center) <= size / 2 + POINT_SLACK)
+        assert abs(np.linalg.norm(point(got.cylinder_point) - point(got.obstacle_point)) - got.distance) \
+            <= POINT_SLACK
+        # The reported voxel is an occupied leaf of the map, one of those that can be the nearest.
+        matches = np.flatnonzero((np.abs(centers - center).max(axis=1) <= 1e-9) & (np.abs(edges - size) <= 1e-9))
+        assert len(matches) == 1, (ref["name"], center, size)
+        assert matches[0] in set(nearest.candidates.tolist()), ref["name"]
+        ok.append((got.distance, got.cylinder))
+        if stats is not None:
+            stats["ok"] += 1
+    if ok:
+        assert message.min_distance == min(ok)[0]
+        assert message.closest_cylinder in {name for d, name in ok if d == min(ok)[0]}
+    else:
+        assert message.min_distance == math.inf and message.closest_cylinder == ""
+    return ambiguous
+
+
+@pytest.mark.parametrize("margin", [SHIPPED_MARGIN, 1.5])
+def test_every_published_distance_equals_the_reference(nodes, dds, tmp_path, margin):
+    extra = [] if margin == SHIPPED_MARGIN else ["-p", f"distance.max_distance:={margin}"]
+    node = nodes(ros_args=extra)
+    client = Client(dds)
+    client.wait_for_node()
+    reply = save_map(dds, "/odt/save_map", tmp_path / "map.bt")
+    assert reply.success, reply.message
+    voxels = occupied_voxels_from_bt(tmp_path / "map.bt")
+    assert len(voxels[0]) > 1000
+    stats = {"ok": 0}
+    ambiguous = 0
+    for positions in random_configurations(14, seed=f"node-{margin}"):
+        message = client.ask(SHIPPED_JOINTS, [positions[j] for j in SHIPPED_JOINTS])
+        assert message.map_revision == 1
+        ambiguous += check_distances(message, positions, voxels, margin, stats)
+    # The configurations reach the structure: most cylinders near it are checked, none left open.
+    assert stats["ok"] >= 5 and ambiguous == 0, (stats, ambiguous)
+    assert "tracking 7 cylinders" in node.output()
+
+
+def test_names_namespace_remapping_rosout_and_graph(nodes, dds, tmp_path):
+    node = nodes(ros_args=["-r", "__ns:=/robot1", "-r", "__node:=tracker",
+                           "-r", "joint_states:=/arm/joint_states", "-r", "distances:=/safety/distances",
+                           "-p", "node.marker_rate:=1000.0"])
+    client = Client(dds, joint_states="/arm/joint_states", distances="/safety/distances")
+    markers = w.reader(dds, w.topic_name("/robot1/distance_markers"), w.MarkerArray)
+    rosout = w.reader(dds, w.topic_name("/rosout"), w.Log, depth=1000)
+    # rmw's graph topic is a plain DDS topic, without the rt/ of ROS topics.
+    graph = w.reader(dds, "ros_discovery_info", w.ParticipantEntitiesInfo, transient_local=True)
+    client.wait_for_node()
+    w.wait_matched(markers)
+    positions = dict(zip(SHIPPED_JOINTS, [0.1, 0.05, 0.6, 0.2, 0.8, 0.0]))
+    message = client.ask(SHIPPED_JOINTS, list(positions.values()))
+    assert message.header.frame_id == WORLD_FRAME
+    # The private services live under the node's new name and namespace.
+    reply = save_map(dds, "/robot1/tracker/save_map", tmp_path / "map.bt")
+    assert reply.success, reply.message
+    check_distances(message, positions, occupied_voxels_from_bt(tmp_path / "map.bt"), SHIPPED_MARGIN)
+    # Relative names resolve against the namespace: the markers of that very message.
+    got = w.take_until(markers, lambda s: any(m.markers[0].header.stamp == message.header.stamp for m in s))
+    assert any(m.markers[0].header.stamp == message.header.stamp for m in got)
+    # /rosout carries the node's log lines, under its fully qualified name.
+    w.wait_matched(rosout)
+    bad = save_map(dds, "/robot1/tracker/save_map", tmp_path / "map.png")
+    assert not bad.success
+    logs = w.take_until(rosout, lambda s: any("save_map" in m.msg and m.level == w.Log.WARN for m in s))
+    assert any(m.name == "/robot1/tracker" for m in logs if "save_map" in m.msg)
+    # The ROS graph (what `ros2 node list` reads) knows the node by its new name.
+    # (Updates come as the node creates its entities: wait for one with its readers and writers.)
+    def complete(entries):
+        return [n for i in entries for n in i.node_entities_info_seq
+                if n.node_name == "tracker" and n.reader_gid_seq and len(n.writer_gid_seq) >= 3]
+
+    entry = complete(w.take_until(graph, complete))[0]
+    assert entry.node_namespace == "/robot1"
+    assert "/robot1/tracker" in node.output()
+
+
+def test_markers_show_each_cylinder_and_the_closest_points(nodes, dds):
+    nodes(ros_args=["-p", "node.marker_rate:=1000.0"])
+    client = Client(dds)
+    markers = w.reader(dds, w.topic_name("/distance_markers"), w.MarkerArray)
+    client.wait_for_node()
+    w.wait_matched(markers)
+    # Joints 4-6 missing: the wrist's cylinders have no pose, their markers are deleted.
+    positions = dict(zip(SHIPPED_JOINTS[:3], [0.1, 0.05, 0.6]))
+    message = client.ask(list(positions), list(positions.values()))
+    got = w.take_until(markers, lambda s: any(m.markers[0].header.stamp == message.header.stamp for m in s))
+    array = next(m for m in got if m.markers[0].header.stamp == message.header.stamp)
+    reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
+    assert len(array.markers) == 2 * len(reference)
+    for i, (ref, distance) in enumerate(zip(reference, message.cylinders)):
+        body = next(m for m in array.markers if m.ns == "cylinders" and m.id == i)
+        line = next(m for m in array.markers if m.ns == "closest_points" and m.id == i)
+        assert body.header.frame_id == WORLD_FRAME and body.type == 3  # CYLINDER, along its local z
+        if ref["world_from_cylinder"] is None:
+            assert body.action == 2 and line.action == 2  # DELETE
+            continue
+        pose = ref["world_from_cylinder"]
+        assert body.action == 0
+        assert np.allclose([body.pose.position.x, body.pose.position.y, body.pose.position.z], pose[:3, 3],
+                           atol=1e-9)
+        q = body.pose.orientation
+        x, y, z, qw = q.x, q.y, q.z, q.w
+        rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw)],
+                             [2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw)],
+                             [2 * (x * z - y * qw), 2 * (y * z + x * qw), 1 - 2 * (x * x + y * y)]])
+        assert np.allclose(rotation, pose[:3, :3], atol=1e-9)
+        assert np.allclose([body.scale.x, body.scale.y, body.scale.z],
+                           [2 * ref["radius"], 2 * ref["radius"], 2 * ref["half_height"]], atol=1e-12)
+        assert all(0.0 <= c <= 1.0 for c in (body.color.r, body.color.g, body.color.b, body.color.a))
+        if distance.status == w.CylinderDistance.OK:
+            assert line.type == 5 and line.action == 0 and len(line.points) == 2
+            assert np.allclose(point(line.points[0]), point(distance.cylinder_point), atol=0)
+            assert np.allclose(point(line.points[1]), point(distance.obstacle_point), atol=0)
+        else:
+            assert line.action == 2
+
+
+def test_domain_id_and_localhost_only(nodes, dds):
+    nodes(env={"ROS_DOMAIN_ID": "7", "ROS_LOCALHOST_ONLY": "1"})
+    other = Client(w.Dds(domain_id=7))
+    other.wait_for_node()
+    message = other.ask(SHIPPED_JOINTS, [0.0] * 6)
+    assert len(message.cylinders) == 7
+    # Domain 0 does not see a node on domain 7: this client's writer finds no reader while the one on
+    # domain 7 is answered.
+    default = Client(dds)
+    for _ in range(20):
+        assert other.ask(SHIPPED_JOINTS, [0.0] * 6)
+        time.sleep(0.1)
+    assert w.matched_count(default.joint_writer) == 0 and w.matched_count(default.distance_reader) == 0
+
+
+def test_automatic_discovery_range_localhost(nodes, dds):
+    nodes(env={"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    client = Client(dds)
+    client.wait_for_node()
+    assert len(client.ask(SHIPPED_JOINTS, [0.0] * 6).cylinders) == 7
+
+
+@pytest.mark.parametrize("reliable", [True, False], ids=["reliable", "best_effort"])
+def test_reliable_and_best_effort_publishers_are_answered(nodes, dds, reliable):
+    nodes()
+    client = Client(dds, reliable=reliable)
+    client.wait_for_node()
+    for k in range(5):
+        message = client.ask(SHIPPED_JOINTS, [0.1 * k] * 6)
+        assert len(message.cylinders) == 7
+
+
+def diagnostics_values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def test_bad_joint_states_are_dropped_and_counted_and_the_node_goes_on(nodes, dds, tmp_path):
+    node = nodes()
+    client = Client(dds)
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
+    client.wait_for_node()
+    w.wait_matched(diagnostics)
+    reply = save_map(dds, "/odt/save_map", tmp_path / "map.bt")
+    voxels = occupied_voxels_from_bt(tmp_path / "map.bt")
+    positions = dict(zip(SHIPPED_JOINTS, [0.1, 0.05, 0.6, 0.2, 0.8, 0.0]))
+    check_distances(client.ask(SHIPPED_JOINTS, list(positions.values())), positions, voxels, SHIPPED_MARGIN)
+    assert reply.success
+    bad = [
+        dict(names=SHIPPED_JOINTS, positions=[0.0] * 5),                     # lengths differ
+        dict(names=SHIPPED_JOINTS, positions=[0.0] * 6, velocity=[0.0] * 2),  # velocity lengths differ
+        dict(names=SHIPPED_JOINTS, positions=[0.3, 0.3, math.nan, 0.3, 0.3, 0.3]),
+        dict(names=SHIPPED_JOINTS, positions=[0.3, math.inf, 0.3, 0.3, 0.3, 0.3]),
+        dict(names=["gripper_left", "gripper_right"], positions=[0.01, 0.01]),  # no joint of this robot
+        dict(names=["joint_1", "joint_1"], positions=[0.3, 0.4]),            # given twice
+    ]
+    bad_stamps = [client.send(**b) for b in bad]
+    # A good message after them: it is answered, computed from the last good values (the bad ones changed
+    # nothing), and nothing was published for the bad ones.
+    positions["joint_1"] = -0.4
+    last = client.ask(["joint_1"], [-0.4])
+    check_distances(last, positions, voxels, SHIPPED_MARGIN)
+    # Names of other robots beside the arm's own are ignored (whatever their values), the message used.
+    positions["joint_2"] = -0.3
+    mixed = client.ask(["gripper_left", "joint_2"], [math.nan, -0.3])
+    check_distances(mixed, positions, voxels, SHIPPED_MARGIN)
+    answered = [m.header.stamp for m in client.drain()] + [last.header.stamp, mixed.header.stamp]
+    assert not set(map(repr, bad_stamps)) & set(map(repr, answered))
+    # /diagnostics counts them (one report per second; wait for the one that has seen them all).
+    reports = w.take_until(diagnostics, lambda s: any(
+        diagnostics_values(d.status[0]).get("joint_states_dropped") == str(len(bad)) for d in s))
+    status = next(d.status[0] for d in reports
+                  if diagnostics_values(d.status[0]).get("joint_states_dropped") == str(len(bad)))
+    values = diagnostics_values(status)
+    assert values["joint_states_received"] == str(len(bad) + 3)
+    assert values["joint_states_with_unknown_names"] == "1"
+    assert status.level >= w.DiagnosticStatus.WARN and "dropped" in status.message
+    text = node.output()
+    # Each kind of problem is told (repeats of a kind within a few seconds are throttled to one line: the
+    # velocity lengths come right after the position lengths).
+    for reason in ["5 position values for 6 names", "not a finite number",
+                   "none of its joints is a joint of the robot", "given twice",
+                   "not movable joints of the robot ignored: gripper_left"]:
+        assert reason in text, reason
+    assert node.running()
+
+
+def test_cylinders_without_joints_have_no_pose_never_a_guess(nodes, dds, tmp_path):
+    nodes()
+    client = Client(dds)
+    client.wait_for_node()
+    assert save_map(dds, "/odt/save_map", tmp_path / "map.bt").success
+    voxels = occupied_voxels_from_bt(tmp_path / "map.bt")
+    positions = dict(zip(SHIPPED_JOINTS[:2], [0.2, -0.1]))
+    message = client.ask(list(positions), list(positions.values()))
+    statuses = [c.status for c in message.cylinders]
+    unplaced = [r for r in cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
+                if r["world_from_cylinder"] is None]
+    # The elbow onwards need joint_3 at least.
+    assert len(unplaced) == 4 and statuses.count(w.CylinderDistance.NO_POSE) == len(unplaced)
+    check_distances(message, positions, voxels, SHIPPED_MARGIN)
+    positions.update(dict(zip(SHIPPED_JOINTS[2:], [0.6, 0.2, 0.8, 0.0])))
+    message = client.ask(SHIPPED_JOINTS[2:], [positions[j] for j in SHIPPED_JOINTS[2:]])
+    assert w.CylinderDistance.NO_POSE not in [c.status for c in message.cylinders]
+    check_distances(message, positions, voxels, SHIPPED_MARGIN)
+
+
+def test_no_map_until_the_map_has_data_and_clear_map(nodes, dds, tmp_path):
+    nodes()
+    client = Client(dds)
+    client.wait_for_node()
+    before = client.ask(SHIPPED_JOINTS, [0.1, 0.05, 0.6, 0.2, 0.8, 0.0])
+    assert before.map_revision == 1
+    assert any(c.status == w.CylinderDistance.OK for c in before.cylinders)
+    clear = w.ServiceClient(dds, "/odt/clear_map", w.Empty_Request, w.Empty_Response)
+    clear.call()
+    after = client.ask(SHIPPED_JOINTS, [0.1, 0.05, 0.6, 0.2, 0.8, 0.0])
+    assert after.map_revision == 2
+    assert all(c.status == w.CylinderDistance.NO_MAP and math.isnan(c.distance) for c in after.cylinders)
+    assert after.min_distance == math.inf and after.closest_cylinder == "" and after.voxels_in_region == 0
+    # The cleared map saves as an empty tree.
+    assert save_map(dds, "/odt/save_map", tmp_path / "empty.bt").success
+    assert len(occupied_voxels_from_bt(tmp_path / "empty.bt")[0]) == 0
+
+
+def test_a_node_without_map_sources_reports_no_map_and_an_error(nodes, dds, tmp_path):
+    params = tmp_path / "robot_only.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    robot:\n      urdf: {SHIPPED_URDF}\n"
+                      f"      description: {SHIPPED_DESCRIPTION}\n")
+    nodes(params_file=params)
+    client = Client(dds)
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray)
+    client.wait_for_node()
+    message = client.ask(SHIPPED_JOINTS[:1], [0.0])
+    assert [c.status for c in message.cylinders][:2] == [w.CylinderDistance.NO_MAP] * 2
+    assert all(c.status == w.CylinderDistance.NO_POSE for c in message.cylinders[2:])
+    reports = w.take_until(diagnostics, lambda s: any(d.status[0].level == w.DiagnosticStatus.ERROR for d in s))
+    assert any("no map" in d.status[0].message for d in reports)
+
+
+def test_save_map_writes_bt_and_ot_that_octomap_reads_and_refuses_bad_paths(nodes, dds, tmp_path):
+    nodes()
+    client = w.ServiceClient(dds, "/odt/save_map", w.SaveMap_Request, w.SaveMap_Response)
+    binary = client.call(str(tmp_path / "map.bt"))
+    full = client.call(str(tmp_path / "map.ot"))
+    assert binary.success and full.success and str(tmp_path / "map.ot") in full.message
+    centers_bt, edges_bt = occupied_voxels_from_bt(tmp_path / "map.bt")
+    centers_ot, edges_ot = occupied_voxels_from_bt(tmp_path / "map.ot")
+    order_bt, order_ot = np.lexsort(centers_bt.T), np.lexsort(centers_ot.T)
+    assert np.array_equal(centers_bt[order_bt], centers_ot[order_ot])
+    assert np.array_equal(edges_bt[order_bt], edges_ot[order_ot])
+    assert read_octree(tmp_path / "map.ot").getResolution() == pytest.approx(0.05)
+    for path, words in [(tmp_path / "map.png", ".bt"), (tmp_path / "missing" / "map.bt", "missing"),
+                        ("", "path")]:
+        reply = client.call(str(path))
+        assert not reply.success and words in reply.message, reply.message
+
+
+def test_newest_joint_state_wins_when_they_come_faster_than_processed(nodes, dds):
+    nodes()
+    client = Client(dds)
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
+    client.wait_for_node()
+    w.wait_matched(diagnostics)
+    sent = [client.send(SHIPPED_JOINTS, [0.001 * k] * 6) for k in range(400)]
+    last = client.answer(sent[-1])
+    answers = [m.header.stamp for m in client.drain()]
+    keys = [(s.sec, s.nanosec) for s in sent]
+    got = [(s.sec, s.nanosec) for s in answers] + [(last.header.stamp.sec, last.header.stamp.nanosec)]
+    got = sorted(set(got))
+    # Answers are for sent messages, in order, the newest among them.
+    assert set(got) <= set(keys) and got[-1] == keys[-1]
+    def settled(status):
+        values = diagnostics_values(status)
+        return int(values["joint_states_received"]) + int(values["joint_states_lost"]) == len(sent)
+
+    reports = w.take_until(diagnostics, lambda s: any(settled(d.status[0]) for d in s))
+    values = diagnostics_values(next(d.status[0] for d in reports if settled(d.status[0])))
+    # Every message is answered, or counted: skipped (superseded by a newer one before its turn) or
+    # lost (a gap in the publisher's sequence numbers: best-effort delivery, or a full queue).
+    assert int(values["distances_published"]) + int(values["joint_states_skipped"]) \
+        == int(values["joint_states_received"])
+    assert values["joint_states_dropped"] == "0"
+    assert len(got) <= int(values["distances_published"])
+
+
+def test_diagnostics_warn_without_joint_states_and_are_ok_while_they_flow(nodes, dds):
+    nodes(ros_args=["-p", "node.joint_state_timeout:=1.0"])
+    client = Client(dds)
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
+    client.wait_for_node()
+    w.wait_matched(diagnostics)
+    first = w.take_until(diagnostics, lambda s: any(d.status[0].level == w.DiagnosticStatus.WARN for d in s))
+    status = next(d.status[0] for d in first if d.status[0].level == w.DiagnosticStatus.WARN)
+    assert "no joint state received yet" in status.message
+    assert diagnostics_values(status)["joint_state_age_s"] == "never"
+    stop = threading.Event()
+
+    def publish():
+        while not stop.is_set():
+            client.send(SHIPPED_JOINTS, [0.0] * 6)
+            time.sleep(0.02)
+
+    publisher = threading.Thread(target=publish)
+    publisher.start()
+    try:
+        flowing = w.take_until(diagnostics, lambda s: any(d.status[0].level == w.DiagnosticStatus.OK for d in s))
+        ok = next(d.status[0] for d in flowing if d.status[0].level == w.DiagnosticStatus.OK)
+        assert ok.message == "tracking" and float(diagnostics_values(ok)["joint_state_age_s"]) < 1.0
+        assert ok.hardware_id == "generic 6-axis 210 kg class"
+    finally:
+        stop.set()
+        publisher.join()
+    late = w.take_until(diagnostics, lambda s: any("no joint state for" in d.status[0].message for d in s))
+    status = next(d.status[0] for d in late if "no joint state for" in d.status[0].message)
+    assert status.level == w.DiagnosticStatus.WARN and float(diagnostics_values(status)["joint_state_age_s"]) > 1.0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_clean_shutdown_on_signals(nodes, dds, sig):
+    node = nodes()
+    client = Client(dds)
+    client.wait_for_node()
+    client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    assert node.stop(sig) == 0
+    assert "shutting down" in node.output()
+
+
+@pytest.mark.parametrize("ros_args, env, words", [
+    (["-p", "node.bogus:=1"], {}, "unknown parameter 'node.bogus'"),
+    (["-p", "node.service_mapping:=zenoh"], {}, "node.service_mapping"),
+    (["-p", "distance.max_distance:=-1.0"], {}, "distance.max_distance"),
+    (["--params-file", "/nonexistent/odt.yaml"], {}, "/nonexistent/odt.yaml"),
+    (["--frobnicate"], {}, "'--frobnicate' is not a ROS argument"),
+    (["-r", "__node:=9lives"], {}, "9lives"),
+    ([], {"ROS_DOMAIN_ID": "domain-seven"}, "ROS_DOMAIN_ID"),
+    ([], {"ROS_LOCALHOST_ONLY": "yes"}, "ROS_LOCALHOST_ONLY"),
+    ([], {"ROS_AUTOMATIC_DISCOVERY_RANGE": "GALAXY"}, "ROS_AUTOMATIC_DISCOVERY_RANGE"),
+])
+def test_bad_start_up_input_is_a_clear_error(odt_bin, tmp_path, ros_args, env, words):
+    node = OdtNode(odt_bin, tmp_path / "node.log", ros_args=ros_args, env=env)
+    wait_until(lambda: not node.running())
+    assert node.proc.returncode == 1
+    assert words in node.output(), node.output()
