@@ -90,9 +90,9 @@ impl RobotDescription {
 
     /// Writes [`Self::to_xml`] to a file.
     pub fn write(&self, path: &Path) -> Result<(), RobotError> {
-        std::fs::write(path, self.to_xml()).map_err(|source| RobotError::Write {
+        std::fs::write(path, self.to_xml()).map_err(|error| RobotError::Write {
             path: path.to_path_buf(),
-            source,
+            error,
         })
     }
 }

@@ -11,10 +11,11 @@ pub enum RobotError {
         "parameter 'robot.urdf' is not set: give a URDF (--urdf or robot.urdf in the params file)"
     )]
     NoUrdf,
-    #[error("{path}: cannot read: {source}")]
+    // The I/O error is part of the message, not a `source`: a chain printer would say it twice.
+    #[error("{path}: cannot read: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: line {line}: malformed XML: {message}")]
     MalformedXml {
@@ -69,9 +70,9 @@ pub enum RobotError {
         path: PathBuf,
         message: String,
     },
-    #[error("{path}: cannot write: {source}")]
+    #[error("{path}: cannot write: {error}")]
     Write {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }

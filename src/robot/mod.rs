@@ -187,9 +187,9 @@ impl RobotModel {
 
 /// A text file of the robot's, with the path in the error.
 fn read_text(path: &Path) -> Result<String, RobotError> {
-    std::fs::read_to_string(path).map_err(|source| RobotError::Io {
+    std::fs::read_to_string(path).map_err(|error| RobotError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

@@ -18,7 +18,7 @@ pub enum RosArgsError {
     BadParam(String),
     #[error("--ros-args: log level '{0}' is not one of debug, info, warn, error, fatal")]
     BadLogLevel(String),
-    #[error("{0}")]
+    #[error(transparent)]
     Name(#[from] NameError),
 }
 
