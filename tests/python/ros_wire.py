@@ -425,9 +425,11 @@ def writer(dds, topic, data_type, reliable=True, depth=10, transient_local=False
     return DataWriter(dds.publisher, dds.topic(topic, data_type), qos(reliable, depth, transient_local))
 
 
-def reader(dds, topic, data_type, reliable=True, depth=100, transient_local=False):
-    """A DataReader on DDS topic `topic` (already `rt/...`)."""
-    return DataReader(dds.subscriber, dds.topic(topic, data_type), qos(reliable, depth, transient_local))
+def reader(dds, topic, data_type, reliable=True, depth=100, transient_local=False, listener=None):
+    """A DataReader on DDS topic `topic` (already `rt/...`); `listener` (a cyclonedds Listener) is called
+    as samples arrive."""
+    return DataReader(dds.subscriber, dds.topic(topic, data_type), qos(reliable, depth, transient_local),
+                      listener=listener)
 
 
 def matched_count(entity):

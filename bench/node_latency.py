@@ -1,0 +1,317 @@
+#!/usr/bin/env python3
+"""The node's joint state -> distance latency on the shared bus scenario, beside a Cyclone-to-Cyclone echo in
+the same run. Run it inside the tests' loopback-only network namespace, with the tests' venv (cyclonedds):
+
+    tests/netns-run target/test-venv/bin/python bench/node_latency.py --scenario bus.scn \
+        [--resolution 0.02] [--rates 100,1000] [--seconds 10] [--out target/bench]
+
+The robot: every cylinder of the scenario's configurations on a floating chain of its own (x, y, z prismatic,
+then yaw, pitch, roll revolute), so a joint state puts it exactly where the scenario does; the map: the
+scenario's CAD samples inserted as hits (`odt map insert --hits-only`, as `odt bench` and the OctoMap peer
+build it). A cylinder whose half height changes between configurations keeps its largest. The trajectory runs through the configurations (joint values interpolated, 100 steps apart).
+
+For each rate: `odt run` (release build) answers joint states published at that rate for --seconds; then a
+Python Cyclone DDS echo process answers the same joint states with a DistanceArray of the same size (it only
+copies the stamp). The client stamps each joint state, and a listener takes every answer as it arrives:
+round trip = arrival - send (CLOCK_MONOTONIC, one process). Reported: the node's own `latency` field (arrival
+at the node -> publication), the round trips of both, and how many joint states were answered."""
+import argparse
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+import threading
+import time
+
+HERE = pathlib.Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(REPO / "tests" / "python"))
+
+import ros_wire as w  # noqa: E402
+from cyclonedds.core import Listener  # noqa: E402
+
+STEPS = 100  # trajectory steps between two configurations
+JOINTS = ("x", "y", "z", "yaw", "pitch", "roll")
+
+
+def read_scenario(path):
+    """(margin, configurations as lists of (radius, half height, quaternion wxyz, translation), CAD points)."""
+    lines = iter(pathlib.Path(path).read_text().splitlines())
+    margin, configs, cad = None, [], None
+    for line in lines:
+        tokens = line.split()
+        if not tokens or tokens[0].startswith("#"):
+            continue
+        if tokens[0] == "margin":
+            margin = float(tokens[1])
+        elif tokens[0] == "config":
+            cylinders = []
+            for _ in range(int(tokens[2])):
+                v = [float(x) for x in next(lines).split()[1:]]
+                cylinders.append((v[0], v[1], v[2:6], v[6:9]))
+            configs.append(cylinders)
+        elif tokens[0] == "cad_points":
+            cad = [next(lines) for _ in range(int(tokens[1]))]
+            break
+    return margin, configs, cad
+
+
+def rpy(q):
+    """Roll, pitch, yaw of a unit quaternion (w, x, y, z) with R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    qw, qx, qy, qz = q
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+    roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qz * qx))))
+    yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    return roll, pitch, yaw
+
+
+def joint_values(config):
+    values = []
+    for _radius, _half, q, t in config:
+        roll, pitch, yaw = rpy(q)
+        values += [t[0], t[1], t[2], yaw, pitch, roll]
+    return values
+
+
+def trajectory(configs):
+    """Joint values from each configuration to the next, angles the short way round."""
+    points = [joint_values(c) for c in configs]
+    steps = []
+    for a, b in zip(points, points[1:] + points[:1]):
+        delta = [(bj - aj) if i % 6 < 3 else math.remainder(bj - aj, 2 * math.pi)
+                 for i, (aj, bj) in enumerate(zip(a, b))]
+        steps += [[aj + d * k / STEPS for aj, d in zip(a, delta)] for k in range(STEPS)]
+    return steps
+
+
+def write_robot(out, configs):
+    """A URDF with one floating chain per cylinder and the description of the cylinders."""
+    # A robot's cylinders keep their sizes: where a configuration changes a half height (the scenario's
+    # telescopic first cylinder), the largest one covers them all.
+    if any([r for r, *_ in c] != [r for r, *_ in configs[0]] for c in configs):
+        raise SystemExit("the scenario's configurations do not share their cylinders' radii")
+    sizes = [(configs[0][i][0], max(c[i][1] for c in configs)) for i in range(len(configs[0]))]
+    links = ['<link name="base"/>']
+    joints = []
+    for i in range(len(sizes)):
+        parent = "base"
+        for name, kind, axis in [("x", "prismatic", "1 0 0"), ("y", "prismatic", "0 1 0"),
+                                 ("z", "prismatic", "0 0 1"), ("yaw", "revolute", "0 0 1"),
+                                 ("pitch", "revolute", "0 1 0"), ("roll", "revolute", "1 0 0")]:
+            child = f"c{i}_{name}" if name != "roll" else f"c{i}"
+            links.append(f'<link name="{child}"/>')
+            limit = 100.0 if kind == "prismatic" else 7.0
+            joints.append(f'<joint name="c{i}_{name}" type="{kind}"><parent link="{parent}"/>'
+                          f'<child link="{child}"/><axis xyz="{axis}"/>'
+                          f'<limit lower="{-limit}" upper="{limit}" effort="0" velocity="1"/></joint>')
+            parent = child
+    urdf = out / "floating.urdf"
+    urdf.write_text('<?xml version="1.0"?>\n<robot name="floating">\n' + "\n".join(links + joints) + "\n</robot>\n")
+    cylinders = "\n".join(
+        f'  <cylinder id="{i}" name="c{i}" half_height="{h!r}" radius="{r!r}"><frame id="{i}" name="c{i}"/></cylinder>'
+        for i, (r, h) in enumerate(sizes))
+    description = out / "floating.xml"
+    description.write_text(f'<?xml version="1.0"?>\n<robot brand="bench" model="floating cylinders" '
+                           f'root_frame="base">\n{cylinders}\n</robot>\n')
+    return urdf, description
+
+
+def write_map(args, out, cad):
+    pcd = out / "bus_cad.pcd"
+    with open(pcd, "w") as f:
+        f.write("VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n")
+        f.write(f"WIDTH {len(cad)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {len(cad)}\nDATA ascii\n")
+        f.write("\n".join(cad) + "\n")
+    path = out / f"bus_{args.resolution}.ot"
+    subprocess.run([args.odt, "map", "insert", "--hits-only", "--resolution", str(args.resolution),
+                    "--pcd", str(pcd), "--out", str(path)], check=True, capture_output=True)
+    return path
+
+
+def cpu_model():
+    for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return os.uname().machine
+
+
+def percentile(values, p):
+    ordered = sorted(values)
+    return ordered[max(0, min(len(ordered) - 1, math.ceil(p * len(ordered)) - 1))] if ordered else math.nan
+
+
+class Answers(Listener):
+    """Takes every answer as it arrives and notes when."""
+
+    def __init__(self):
+        super().__init__()
+        self.arrived = {}
+        self.latency = {}
+        self.lock = threading.Lock()
+
+    def on_data_available(self, reader):
+        now = time.perf_counter()
+        for sample in reader.take(N=1000):
+            if isinstance(sample, w.InvalidSample):
+                continue
+            key = (sample.header.stamp.sec, sample.header.stamp.nanosec)
+            with self.lock:
+                self.arrived[key] = now
+                self.latency[key] = sample.latency
+
+
+def drive(dds, prefix, names, steps, rate, seconds, answer_topic):
+    """Publishes joint states at `rate` for `seconds`; returns (sent {stamp: time}, Answers)."""
+    answers = Answers()
+    writer = w.writer(dds, w.topic_name(f"{prefix}joint_states"), w.JointState)
+    reader = w.reader(dds, w.topic_name(answer_topic), w.DistanceArray, depth=1000, listener=answers)
+    w.wait_matched(writer, 30)
+    w.wait_matched(reader, 30)
+    sent = {}
+    period = 1.0 / rate
+    count = int(rate * seconds)
+    start = time.perf_counter() + 0.1
+    for k in range(count):
+        deadline = start + k * period
+        delay = deadline - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        stamp = w.Time(sec=k // 1000 + 1, nanosec=(k % 1000) * 1000 + 1)
+        message = w.JointState(header=w.Header(stamp=stamp, frame_id="base"), name=names,
+                               position=steps[k % len(steps)])
+        sent[(stamp.sec, stamp.nanosec)] = time.perf_counter()
+        writer.write(message)
+    time.sleep(1.0)  # the last answers
+    return sent, answers
+
+
+def summary(sent, answers, node_latency=True):
+    with answers.lock:
+        trips = [answers.arrived[k] - t for k, t in sent.items() if k in answers.arrived]
+        latencies = [answers.latency[k] for k in sent if k in answers.latency]
+    result = {"sent": len(sent), "answered": len(trips), "round_trip_p50_ms": 1e3 * percentile(trips, 0.5),
+              "round_trip_p99_ms": 1e3 * percentile(trips, 0.99)}
+    if node_latency:
+        result |= {"node_latency_p50_ms": 1e3 * percentile(latencies, 0.5),
+                   "node_latency_p99_ms": 1e3 * percentile(latencies, 0.99)}
+    return result
+
+
+def node_counters(diagnostics, total_sent):
+    """The node's /diagnostics values once it has accounted for `total_sent` joint states."""
+    def values(report):
+        return {kv.key: kv.value for kv in report.status[0].values}
+
+    def done(report):
+        v = values(report)
+        return int(v["joint_states_received"]) + int(v["joint_states_lost"]) >= total_sent
+
+    reports = w.take_until(diagnostics, lambda got: any(done(d) for d in got), timeout=30)
+    return values(next(d for d in reports if done(d)))
+
+
+def echo(args):
+    """The baseline's peer: answers each joint state with a DistanceArray of as many cylinders."""
+    dds = w.Dds()
+    template = [w.CylinderDistance(cylinder=f"c{i}", link=f"c{i}") for i in range(args.cylinders)]
+    writer = w.writer(dds, w.topic_name("/echo/distances"), w.DistanceArray)
+
+    class Echo(Listener):
+        def on_data_available(self, reader):
+            for sample in reader.take(N=1000):
+                if isinstance(sample, w.InvalidSample):
+                    continue
+                writer.write(w.DistanceArray(header=w.Header(stamp=sample.header.stamp, frame_id="world"),
+                                             cylinders=template, min_distance=math.inf))
+
+    # Best effort, as the node's subscription.
+    joint_states = w.reader(dds, w.topic_name("/echo/joint_states"), w.JointState, reliable=False,
+                            listener=Echo())
+    print("ready", flush=True)
+    sys.stdin.read()  # until the client closes the pipe
+    del joint_states
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scenario")
+    ap.add_argument("--resolution", type=float, default=0.02)
+    ap.add_argument("--rates", default="100,1000")
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--odt", default=str(REPO / "target/release/odt"))
+    ap.add_argument("--out", default=str(REPO / "target/bench"))
+    ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--cylinders", type=int, default=8, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.echo:
+        return echo(args)
+    if not args.scenario:
+        ap.error("--scenario is needed")
+    out = pathlib.Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    margin, configs, cad = read_scenario(args.scenario)
+    urdf, description = write_robot(out, configs)
+    map_file = write_map(args, out, cad)
+    params = out / "node_latency.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    robot:\n      urdf: {urdf}\n      description: {description}\n"
+                      f"    map:\n      resolution: {args.resolution}\n      file: {map_file}\n"
+                      f"    distance:\n      max_distance: {margin}\n")
+    names = [f"c{i}_{j}" for i in range(len(configs[0])) for j in JOINTS]
+    steps = trajectory(configs)
+    dds = w.Dds()
+    results = {"resolution": args.resolution, "margin": margin, "cylinders": len(configs[0]),
+               "seconds": args.seconds, "machine": cpu_model(), "cpus": os.cpu_count(), "rates": {}}
+    log = open(out / "node_latency_odt.log", "w")
+    node = subprocess.Popen([args.odt, "run", "--params-file", str(params)], stdout=log, stderr=subprocess.STDOUT)
+    peer = subprocess.Popen([sys.executable, __file__, "--echo", "--cylinders", str(len(configs[0]))],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        if peer.stdout.readline().strip() != "ready":
+            raise SystemExit("the echo process did not start")
+        diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=100)
+        before = {"joint_states_skipped": 0, "joint_states_lost": 0, "joint_states_dropped": 0}
+        total_sent = 0
+        for rate in [float(r) for r in args.rates.split(",")]:
+            odt_sent, odt_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances")
+            total_sent += len(odt_sent)
+            # The node's own account of what it did not answer (its counters are cumulative).
+            values = node_counters(diagnostics, total_sent)
+            not_answered = {key: int(values[key]) - before[key] for key in before}
+            before = {key: int(values[key]) for key in before}
+            echo_sent, echo_answers = drive(dds, "/echo/", names, steps, rate, args.seconds, "/echo/distances")
+            entry = {"odt": summary(odt_sent, odt_answers) | not_answered,
+                     "echo": summary(echo_sent, echo_answers, node_latency=False)}
+            entry["ratio_p50"] = entry["odt"]["round_trip_p50_ms"] / entry["echo"]["round_trip_p50_ms"]
+            entry["ratio_p99"] = entry["odt"]["round_trip_p99_ms"] / entry["echo"]["round_trip_p99_ms"]
+            results["rates"][str(int(rate))] = entry
+            print(f"{rate:>6.0f} Hz  " + json.dumps(entry), flush=True)
+    finally:
+        node.terminate()
+        node.wait(30)
+        peer.stdin.close()
+        peer.wait(30)
+    (out / "node_latency.json").write_text(json.dumps(results, indent=1))
+    print(tables(results))
+
+
+def tables(results):
+    rows = ["| rate | ODT answered (skipped, lost) | echo answered | node latency p50 / p99 | "
+            "round trip ODT p50 / p99 | round trip echo p50 / p99 | ratio p50 / p99 |",
+            "|---|---|---|---|---|---|---|"]
+    for rate, e in results["rates"].items():
+        o, c = e["odt"], e["echo"]
+        rows.append(f"| {rate} Hz | {o['answered']}/{o['sent']} ({o['joint_states_skipped']}, "
+                    f"{o['joint_states_lost']}) | {c['answered']}/{c['sent']} | "
+                    f"{o['node_latency_p50_ms']:.3f} / {o['node_latency_p99_ms']:.3f} ms | "
+                    f"{o['round_trip_p50_ms']:.3f} / {o['round_trip_p99_ms']:.3f} ms | "
+                    f"{c['round_trip_p50_ms']:.3f} / {c['round_trip_p99_ms']:.3f} ms | "
+                    f"{e['ratio_p50']:.2f} / {e['ratio_p99']:.2f} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    main()
