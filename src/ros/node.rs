@@ -20,8 +20,8 @@ use thiserror::Error;
 use crate::config::{Config, RequestReplyMapping};
 
 use super::msg::{
-    DiagnosticArray, DiagnosticStatus, Empty, Header, JointState, KeyValue, RosMessage,
-    SaveMapRequest, SaveMapResponse, Time,
+    DiagnosticArray, DiagnosticStatus, DistanceArray, Empty, Header, JointState, KeyValue,
+    MarkerArray, RosMessage, SaveMapRequest, SaveMapResponse, Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
 use super::tracker::{Tracker, TrackerError};
@@ -199,6 +199,25 @@ fn type_name<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
 }
 
+/// `name` resolved for this node (expanded, remapped), as ros2-client takes it.
+fn resolved(names: &NodeNames, name: &str) -> Result<Name, NodeError> {
+    let resolved = names.resolve(name)?;
+    Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
+}
+
+fn publisher<M: RosMessage>(
+    node: &mut ros2_client::dds::Node,
+    names: &NodeNames,
+    name: &str,
+    qos: QosProfile,
+) -> Result<ros2_client::dds::Publisher<M>, NodeError> {
+    let topic = node
+        .create_topic(&resolved(names, name)?, type_name::<M>(), &qos)
+        .map_err(dds_error(name))?;
+    node.create_publisher::<M>(&topic, Some(qos))
+        .map_err(dds_error(name))
+}
+
 fn now_stamp() -> Time {
     let since_epoch = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -245,55 +264,21 @@ pub fn run(
         log.log(LogLevel::Warn, &format!("map: {warning}"));
     }
 
-    let topic_name = |name: &str| -> Result<Name, NodeError> {
-        let resolved = names.resolve(name)?;
-        Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
-    };
     // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
     let joint_qos = qos(Reliability::BestEffort, 100);
     let joint_topic = node
         .create_topic(
-            &topic_name("joint_states")?,
+            &resolved(names, "joint_states")?,
             type_name::<JointState>(),
             &joint_qos,
         )
-        .map_err(dds_error("topic joint_states"))?;
+        .map_err(dds_error("joint_states"))?;
     let joint_states = node
         .create_subscription::<JointState>(&joint_topic, Some(joint_qos))
-        .map_err(dds_error("subscription joint_states"))?;
-    let publisher = |node: &mut ros2_client::dds::Node, name: &str, qos: QosProfile, ty| {
-        let topic = node
-            .create_topic(&topic_name(name)?, ty, &qos)
-            .map_err(dds_error(name))?;
-        Ok::<_, NodeError>((topic, qos))
-    };
-    let (distance_topic, distance_qos) = publisher(
-        &mut node,
-        "distances",
-        reliable(10),
-        type_name::<super::msg::DistanceArray>(),
-    )?;
-    let distances = node
-        .create_publisher::<super::msg::DistanceArray>(&distance_topic, Some(distance_qos))
-        .map_err(dds_error("publisher distances"))?;
-    let (marker_topic, marker_qos) = publisher(
-        &mut node,
-        "distance_markers",
-        reliable(1),
-        type_name::<super::msg::MarkerArray>(),
-    )?;
-    let markers = node
-        .create_publisher::<super::msg::MarkerArray>(&marker_topic, Some(marker_qos))
-        .map_err(dds_error("publisher distance_markers"))?;
-    let (diagnostics_topic, diagnostics_qos) = publisher(
-        &mut node,
-        "/diagnostics",
-        reliable(10),
-        type_name::<DiagnosticArray>(),
-    )?;
-    let diagnostics = node
-        .create_publisher::<DiagnosticArray>(&diagnostics_topic, Some(diagnostics_qos))
-        .map_err(dds_error("publisher /diagnostics"))?;
+        .map_err(dds_error("joint_states"))?;
+    let distances = publisher::<DistanceArray>(&mut node, names, "distances", reliable(10))?;
+    let markers = publisher::<MarkerArray>(&mut node, names, "distance_markers", reliable(1))?;
+    let diagnostics = publisher::<DiagnosticArray>(&mut node, names, "/diagnostics", reliable(10))?;
 
     let mapping = match config.node.service_mapping {
         RequestReplyMapping::FastRtps => ServiceMapping::Enhanced,
@@ -302,7 +287,7 @@ pub fn run(
     let save_map = node
         .create_server::<SaveMapRequest, SaveMapResponse>(
             mapping,
-            &topic_name("~/save_map")?,
+            &resolved(names, "~/save_map")?,
             &ServiceTypeName::new("odt_msgs", "SaveMap"),
             reliable(10),
             reliable(10),
@@ -311,7 +296,7 @@ pub fn run(
     let clear_map = node
         .create_server::<Empty, Empty>(
             mapping,
-            &topic_name("~/clear_map")?,
+            &resolved(names, "~/clear_map")?,
             &ServiceTypeName::new("std_srvs", "Empty"),
             reliable(10),
             reliable(10),

@@ -5,10 +5,12 @@ node saved through ~/save_map, read by octomap-python; cylinder poses by yourdfp
 tests/netns-run (loopback only)."""
 import math
 import random
+from dataclasses import dataclass, field
 import signal
 import threading
 import time
 
+import cyclonedds.idl.annotations as annotate
 import numpy as np
 import pytest
 
@@ -320,6 +322,31 @@ def test_bad_joint_states_are_dropped_and_counted_and_the_node_goes_on(nodes, dd
                    "not movable joints of the robot ignored: gripper_left"]:
         assert reason in text, reason
     assert node.running()
+
+
+@dataclass
+@annotate.final
+class TruncatedJointState(w.IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    """Bytes that claim to be a JointState but end after the header: what a broken or mismatched publisher
+    sends."""
+    header: w.Header = field(default_factory=w.Header)
+
+
+def test_an_undecodable_joint_state_is_dropped_and_counted(nodes, dds):
+    node = nodes()
+    client = Client(dds)
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
+    client.wait_for_node()
+    # A second participant: one participant holds one type per topic name.
+    broken = w.writer(w.Dds(), w.topic_name("/joint_states"), TruncatedJointState)
+    w.wait_matched(broken)
+    broken.write(TruncatedJointState(header=w.Header(stamp=w.Time(sec=7, nanosec=7), frame_id="x")))
+    message = client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    assert len(message.cylinders) == 7 and node.running()
+    reports = w.take_until(diagnostics, lambda s: any(
+        diagnostics_values(d.status[0])["joint_states_dropped"] == "1" for d in s))
+    assert any(diagnostics_values(d.status[0])["joint_states_received"] == "2" for d in reports)
+    assert "could not be read" in node.output()
 
 
 def test_cylinders_without_joints_have_no_pose_never_a_guess(nodes, dds, tmp_path):
