@@ -296,6 +296,10 @@ def main():
         peer.wait(30)
     (out / "node_latency.json").write_text(json.dumps(results, indent=1))
     print(tables(results))
+    # At 100 Hz every joint state must be answered.
+    slow = [e["odt"] for rate, e in results["rates"].items() if float(rate) <= 100]
+    if any(o["answered"] != o["sent"] for o in slow):
+        sys.exit("not every joint state was answered at 100 Hz")
 
 
 def tables(results):

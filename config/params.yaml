@@ -1,8 +1,8 @@
 # ODT's one configuration: the ROS 2 parameters file of the node `odt`, read by `odt run` and by every subcommand
 # (`--params-file FILE`; flags and `-p NAME:=VALUE` override it). An unknown or mistyped parameter is an error.
 # Relative paths are relative to this file's directory. Units: metres and radians.
-# `/**` applies the section to the node whatever it is called (`--ros-args -r __node:=NAME`); a section named
-# `odt:` (or `/NAMESPACE/odt:`) would apply to the node called odt only.
+# `/**` applies the section to the node whatever it is called and wherever (`--ros-args -r __node:=NAME -r
+# __ns:=/NS`); as rcl matches sections, `odt:` would apply to /odt only and `/robot1/odt:` to /robot1/odt only.
 /**:
   ros__parameters:
     robot:

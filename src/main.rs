@@ -1,5 +1,6 @@
 //! The `odt` command line: wires files and parameters to the core.
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -280,8 +281,20 @@ impl ConfigArgs {
 
 fn main() -> ExitCode {
     // `--ros-args ...` is ROS 2's own syntax (rcl's), not clap's: split it off first.
-    let (args, ros_args) = split_ros_args(std::env::args().collect());
-    match run(Cli::parse_from(args).command, ros_args) {
+    let (args, ros_args) = split_ros_args(std::env::args_os().collect());
+    let result = ros_args
+        .map(|list| {
+            list.into_iter()
+                .map(|arg| {
+                    arg.into_string().map_err(|arg| {
+                        anyhow::anyhow!("--ros-args: argument {arg:?} is not valid UTF-8")
+                    })
+                })
+                .collect::<Result<Vec<String>>>()
+        })
+        .transpose()
+        .and_then(|ros_args| run(Cli::parse_from(args).command, ros_args));
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         // A reader that stopped early (`odt ... | head`) is not an error of ours.
         Err(error)
@@ -300,17 +313,17 @@ fn main() -> ExitCode {
 
 /// The command line without its `--ros-args` sections, and those sections' arguments (`None`
 /// when there is none). A section ends at `--`; what follows belongs to the program again.
-fn split_ros_args(args: Vec<String>) -> (Vec<String>, Option<Vec<String>>) {
+fn split_ros_args(args: Vec<OsString>) -> (Vec<OsString>, Option<Vec<OsString>>) {
     let mut program = Vec::new();
-    let mut ros: Option<Vec<String>> = None;
+    let mut ros: Option<Vec<OsString>> = None;
     let mut in_section = false;
     for arg in args {
-        match arg.as_str() {
-            "--ros-args" => {
+        match arg.to_str() {
+            Some("--ros-args") => {
                 in_section = true;
                 ros.get_or_insert_with(Vec::new);
             }
-            "--" if in_section => in_section = false,
+            Some("--") if in_section => in_section = false,
             _ if in_section => ros.get_or_insert_with(Vec::new).push(arg),
             _ => program.push(arg),
         }

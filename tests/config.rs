@@ -237,3 +237,34 @@ fn every_parameter_is_documented_in_the_shipped_file_and_the_readme() {
         );
     }
 }
+
+#[test]
+fn sections_match_the_fully_qualified_node_name_as_rcl_does() {
+    let text = "/robot2/odt:\n  ros__parameters:\n    world_frame: two\n\
+                /*/odt:\n  ros__parameters:\n    robot:\n      urdf: r.urdf\n\
+                odt:\n  ros__parameters:\n    world_frame: root\n";
+    let frame = |node: &str| {
+        let mut parameters = Parameters::default();
+        parameters
+            .read_str(text, Path::new("p.yaml"), node)
+            .unwrap();
+        let config = Config::from_parameters(parameters).unwrap();
+        (config.robot.world_frame, config.robot.urdf.is_some())
+    };
+    // `/*/odt` is one namespace token deep; `odt` is the root namespace's; `/robot2/odt` only it.
+    assert_eq!(frame("/robot1/odt"), ("world".to_string(), true));
+    assert_eq!(frame("/robot2/odt"), ("two".to_string(), true));
+    assert_eq!(frame("/odt"), ("root".to_string(), false));
+    let deep = "/**/odt:\n  ros__parameters:\n    world_frame: any\n";
+    let mut parameters = Parameters::default();
+    parameters
+        .read_str(deep, Path::new("p.yaml"), "/a/b/c/odt")
+        .unwrap();
+    assert_eq!(
+        Config::from_parameters(parameters)
+            .unwrap()
+            .robot
+            .world_frame,
+        "any"
+    );
+}

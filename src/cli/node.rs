@@ -14,9 +14,10 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
     let names = NodeNames::new(NODE_NAME, &ros)?;
     // As rcl applies them: the program's own file and -p, then the --ros-args files, then
     // the --ros-args -p (those for another node are not ours).
-    let mut parameters = params.parameters_of(&names.node)?;
+    let node = names.fully_qualified();
+    let mut parameters = params.parameters_of(&node)?;
     for file in &ros.params_files {
-        parameters.read_file(file, &names.node)?;
+        parameters.read_file(file, &node)?;
     }
     for (node, assignment) in &ros.params {
         if node.as_ref().is_none_or(|n| *n == names.node) {

@@ -65,8 +65,9 @@ pub struct Parameters {
 }
 
 impl Parameters {
-    /// Reads the parameters of node `node_name` from a ROS 2 params file. The file may hold other
-    /// nodes' sections; the ones for this node are `NODE`, `/NODE`, `/**` and `NAMESPACE/NODE`.
+    /// Reads the parameters of node `node_name` (fully qualified, `/NAMESPACE/NODE`; a bare name is
+    /// in the root namespace) from a ROS 2 params file. The file may hold other nodes' sections;
+    /// the ones that name this node apply, as rcl matches them (`/**`, `/**/NODE`, `/*/NODE`, ...).
     pub fn read_file(&mut self, path: &Path, node_name: &str) -> Result<(), ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
             path: path.to_path_buf(),
@@ -216,13 +217,23 @@ fn origin_path(origin: &ParamOrigin) -> PathBuf {
     }
 }
 
+/// Whether a section names the node as rcl matches them: the node's fully qualified name (a bare
+/// name is in the root namespace) against the section's, where `*` stands for one token and `**`
+/// for any number of them.
 fn section_applies(section: &str, node_name: &str) -> bool {
-    let name = section.trim_start_matches('/');
-    section == "/**"
-        || name == node_name
-        || name
-            .rsplit_once('/')
-            .is_some_and(|(_, last)| last == node_name)
+    fn tokens(name: &str) -> Vec<&str> {
+        name.split('/').filter(|t| !t.is_empty()).collect()
+    }
+    fn matches(pattern: &[&str], name: &[&str]) -> bool {
+        match pattern.split_first() {
+            None => name.is_empty(),
+            Some((&"**", rest)) => (0..=name.len()).any(|skip| matches(rest, &name[skip..])),
+            Some((token, rest)) => name.split_first().is_some_and(|(first, others)| {
+                (*token == "*" || token == first) && matches(rest, others)
+            }),
+        }
+    }
+    matches(&tokens(section), &tokens(node_name))
 }
 
 fn to_param(value: &Yaml) -> Result<ParamValue, String> {

@@ -18,8 +18,6 @@ pub enum RosArgsError {
     BadParam(String),
     #[error("--ros-args: log level '{0}' is not one of debug, info, warn, error, fatal")]
     BadLogLevel(String),
-    #[error(transparent)]
-    Name(#[from] NameError),
 }
 
 /// A name that is not a valid ROS 2 name.
@@ -78,10 +76,7 @@ pub struct RemapRule {
 /// What `--ros-args` sections said, in order.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RosArgs {
-    /// `-r __node:=NAME` (or `__name`).
-    pub node_name: Option<String>,
-    /// `-r __ns:=NAMESPACE`.
-    pub namespace: Option<String>,
+    /// `-r` rules in order, `__node`/`__name` and `__ns` among them.
     pub remaps: Vec<RemapRule>,
     /// `--params-file FILE`, in order.
     pub params_files: Vec<PathBuf>,
@@ -95,8 +90,6 @@ pub struct RosArgs {
 impl Default for RosArgs {
     fn default() -> Self {
         Self {
-            node_name: None,
-            namespace: None,
             remaps: Vec::new(),
             params_files: Vec::new(),
             params: Vec::new(),
@@ -158,38 +151,34 @@ impl RosArgs {
         Ok(parsed)
     }
 
-    fn add_remap(&mut self, rule: &str) -> Result<(), RosArgsError> {
+    fn add_remap<'a>(&mut self, rule: &'a str) -> Result<(), RosArgsError> {
         let (from, to) = rule
             .split_once(":=")
             .ok_or_else(|| RosArgsError::BadRemap(rule.into()))?;
-        // `node:from:=to`; a `~` or `/` can only start a name, so a colon before them is the node's.
-        let (node, from) = match from.split_once(':') {
-            Some((node, from)) => (Some(node.to_string()), from),
-            None => (None, from),
+        // `rostopic://` and `rosservice://` say what kind of name a rule is for; ODT's names
+        // are distinct across kinds, so the rule applies to the name either way.
+        let without_scheme = |name: &'a str| -> &'a str {
+            ["rostopic://", "rosservice://"]
+                .iter()
+                .find_map(|scheme| name.strip_prefix(scheme))
+                .unwrap_or(name)
+        };
+        let (node, from) = match without_scheme(from) {
+            // `NODE:NAME` (a scheme, if any, follows the node's name).
+            unprefixed if unprefixed == from => match from.split_once(':') {
+                Some((node, name)) => (Some(node.to_string()), without_scheme(name)),
+                None => (None, from),
+            },
+            name => (None, name),
         };
         if from.is_empty() || to.is_empty() {
             return Err(RosArgsError::BadRemap(rule.into()));
         }
-        match from {
-            "__node" | "__name" => {
-                validate_token(to, "node name")?;
-                self.node_name = Some(to.to_string());
-            }
-            "__ns" => {
-                let namespace = if to.starts_with('/') {
-                    to.to_string()
-                } else {
-                    format!("/{to}")
-                };
-                validate_namespace(&namespace)?;
-                self.namespace = Some(namespace);
-            }
-            _ => self.remaps.push(RemapRule {
-                node,
-                from: from.to_string(),
-                to: to.to_string(),
-            }),
-        }
+        self.remaps.push(RemapRule {
+            node,
+            from: from.to_string(),
+            to: to.to_string(),
+        });
         Ok(())
     }
 }
@@ -213,7 +202,6 @@ fn validate_token(token: &str, kind: &'static str) -> Result<(), NameError> {
             kind,
             "only letters, digits and '_' are allowed",
         )),
-        _ if token.contains("__") => Err(invalid(token, kind, "'__' is reserved")),
         _ => Ok(()),
     }
 }
@@ -230,6 +218,9 @@ fn validate_namespace(namespace: &str) -> Result<(), NameError> {
         .try_for_each(|t| validate_token(t, "namespace"))
 }
 
+/// The longest name rmw takes.
+const MAX_NAME_LENGTH: usize = 255;
+
 /// The node's place in the ROS graph: names are expanded and remapped against it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NodeNames {
@@ -241,21 +232,34 @@ pub struct NodeNames {
 }
 
 impl NodeNames {
-    /// The names of a node called `default_node` in the root namespace, with `args` applied.
+    /// The names of a node called `default_node` in the root namespace, with `args` applied. A
+    /// rule for a named node applies when it names this one: `__node` and `__ns` rules by the
+    /// node's default name (as rcl matches them), the others by its final name.
     pub fn new(default_node: &str, args: &RosArgs) -> Result<Self, NameError> {
         let mut names = NodeNames {
-            namespace: args.namespace.clone().unwrap_or_else(|| "/".into()),
-            node: args
-                .node_name
-                .clone()
-                .unwrap_or_else(|| default_node.into()),
+            namespace: "/".into(),
+            node: default_node.into(),
             remaps: Vec::new(),
         };
+        let for_node = |rule: &RemapRule, name: &str| rule.node.as_ref().is_none_or(|n| n == name);
+        for rule in args.remaps.iter().filter(|r| for_node(r, default_node)) {
+            match rule.from.as_str() {
+                "__node" | "__name" => names.node = rule.to.clone(),
+                "__ns" if !rule.to.starts_with('/') => {
+                    return Err(invalid(
+                        &rule.to,
+                        "namespace",
+                        "__ns must be fully qualified (start with '/')",
+                    ))
+                }
+                "__ns" => names.namespace = rule.to.clone(),
+                _ => {}
+            }
+        }
         validate_token(&names.node, "node name")?;
         validate_namespace(&names.namespace)?;
         for rule in &args.remaps {
-            // A node-specific rule names the node as it is finally called.
-            if rule.node.as_ref().is_some_and(|n| *n != names.node) {
+            if rule.from.starts_with("__") || !for_node(rule, &names.node) {
                 continue;
             }
             let from = names.expand(&rule.from)?;
@@ -287,6 +291,13 @@ impl NodeNames {
                 name,
                 "topic or service name",
                 "it has no base name",
+            ));
+        }
+        if expanded.len() > MAX_NAME_LENGTH {
+            return Err(invalid(
+                name,
+                "topic or service name",
+                "it is longer than 255 characters",
             ));
         }
         expanded[1..]
@@ -373,10 +384,26 @@ mod tests {
             parse(&["-r", "a=b"]),
             Err(RosArgsError::BadRemap("a=b".into()))
         );
-        assert!(matches!(
-            parse(&["-r", "__node:=1x"]),
-            Err(RosArgsError::Name(_))
-        ));
+        let names = |list: &[&str]| NodeNames::new("odt", &args(list));
+        assert!(names(&["-r", "__node:=1x"]).is_err());
+        assert!(names(&["-r", "__ns:=robot1"]).is_err());
+        // Rules for another node leave this one alone; rules for it by its default name apply.
+        let n = names(&[
+            "-r",
+            "other:__ns:=/x",
+            "-r",
+            "odt:__node:=tracker",
+            "-r",
+            "rostopic://a:=b",
+            "-r",
+            "tracker:rosservice://c:=d",
+        ])
+        .unwrap();
+        assert_eq!(n.fully_qualified(), "/tracker");
+        assert_eq!(n.resolve("a").unwrap(), "/b");
+        assert_eq!(n.resolve("c").unwrap(), "/d");
+        assert_eq!(n.resolve("a__b").unwrap(), "/a__b");
+        assert!(n.resolve(&"x".repeat(300)).is_err());
         assert!(matches!(
             parse(&["--log-level", "loud"]),
             Err(RosArgsError::BadLogLevel(_))

@@ -2,6 +2,7 @@
 //! diagnostics out; the map services. Everything it computes comes from the [`Tracker`].
 
 use std::collections::HashMap;
+use std::io::Write as _;
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -138,7 +139,13 @@ impl Logger {
             return;
         }
         if self.stdout {
-            eprintln!("[{}] [{}]: {text}", level.name(), self.name);
+            // A closed stderr (`odt run 2>&1 | head`) must not stop the node.
+            let _ = writeln!(
+                std::io::stderr().lock(),
+                "[{}] [{}]: {text}",
+                level.name(),
+                self.name
+            );
         }
         if let Some(handle) = &self.rosout {
             let ros_level = match level {
@@ -186,10 +193,12 @@ fn qos(reliability: Reliability, depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
+/// Reliable, and a publication that finds the window full fails at once: a subscriber that does
+/// not acknowledge must never hold up the node (ros2-client's default waits up to 100 ms).
 fn reliable(depth: usize) -> QosProfile {
     qos(
         Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
+            when_full: WhenFull::Fail,
         },
         depth,
     )
@@ -218,13 +227,18 @@ fn publisher<M: RosMessage>(
         .map_err(dds_error(name))
 }
 
-fn now_stamp() -> Time {
-    let since_epoch = std::time::SystemTime::now()
+/// The wall clock, ns since the Unix epoch (the clock of DDS reception times).
+fn wall_nanos() -> i64 {
+    std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
+fn now_stamp() -> Time {
+    let nanos = wall_nanos();
     Time {
-        sec: i32::try_from(since_epoch.as_secs()).unwrap_or(i32::MAX),
-        nanosec: since_epoch.subsec_nanos(),
+        sec: i32::try_from(nanos / 1_000_000_000).unwrap_or(i32::MAX),
+        nanosec: (nanos % 1_000_000_000) as u32,
     }
 }
 
@@ -303,7 +317,8 @@ pub fn run(
         )
         .map_err(dds_error("service ~/clear_map"))?;
 
-    // The spinner serves graph discovery and the parameter services on its own thread.
+    let watch_dds = dds_threads() == DDS_THREADS;
+    // The spinner keeps graph discovery (ros_discovery_info) up to date on its own thread.
     let spinner = node.spinner().map_err(dds_error("spinner"))?;
     std::thread::spawn(move || smol::block_on(spinner.spin()));
 
@@ -334,13 +349,13 @@ pub fn run(
     let mut latencies: Vec<f64> = Vec::new();
     let mut dropped_at_last_report = 0;
 
-    smol::block_on(async {
+    let outcome = smol::block_on(async {
         let mut joint_stream = std::pin::pin!(joint_states.async_stream());
         let mut save_requests = std::pin::pin!(save_map.receive_request_stream());
         let mut clear_requests = std::pin::pin!(clear_map.receive_request_stream());
         let mut diagnostics_timer = smol::Timer::interval(Duration::from_secs(1));
         let mut pending_saves = FuturesUnordered::new();
-        loop {
+        let outcome = loop {
             futures::select! {
                 first = joint_stream.select_next_some() => {
                     let arrival = Instant::now();
@@ -353,15 +368,17 @@ pub fn run(
                         }
                     }
                     let mut newest: Option<Header> = None;
+                    // When DDS received the newest used sample: its wait in the queue counts.
+                    let mut received: Option<i64> = None;
                     let mut used = 0u64;
                     for sample in batch {
-                        let state = match sample {
+                        let (state, received_at) = match sample {
                             Ok((state, info)) => {
                                 tracker.note_sequence(
                                     info.publisher_gid().as_bytes(),
                                     info.sequence_number(),
                                 );
-                                state
+                                (state, info.received_timestamp().map(|t| t.to_nanos()))
                             }
                             Err(e) => {
                                 tracker.count_undecodable();
@@ -374,10 +391,11 @@ pub fn run(
                             Ok(accepted) => {
                                 used += 1;
                                 newest = Some(state.header);
+                                received = received_at;
                                 if !accepted.ignored.is_empty() {
                                     log.throttled("unknown_joints", LogLevel::Warn, &format!(
                                         "joint_states: names that are not movable joints of the robot ignored: {}",
-                                        accepted.ignored.join(", ")));
+                                        super::tracker::name_list(&accepted.ignored)));
                                 }
                                 for warning in &accepted.warnings {
                                     log.throttled("joint_warning", LogLevel::Warn,
@@ -392,13 +410,19 @@ pub fn run(
                     tracker.counters.joint_states_skipped += used - 1;
                     let header = Header { stamp: header.stamp, frame_id: world_frame.clone() };
                     let (mut message, placed, report) = tracker.distances(header);
-                    message.latency = arrival.elapsed().as_secs_f64();
+                    message.latency = match received {
+                        Some(at) => (wall_nanos() - at).max(0) as f64 * 1e-9,
+                        None => arrival.elapsed().as_secs_f64(),
+                    };
                     let marker_header = message.header.clone();
                     latencies.push(message.latency);
                     match distances.publish(message) {
                         Ok(()) => tracker.counters.distances_published += 1,
-                        Err(e) => log.throttled("publish", LogLevel::Error,
-                            &format!("distances: could not publish: {e}")),
+                        Err(e) => {
+                            tracker.counters.distances_not_sent += 1;
+                            log.throttled("publish", LogLevel::Error,
+                                &format!("distances: could not publish: {e}"));
+                        }
                     }
                     if let Some(period) = marker_period {
                         if last_markers.is_none_or(|t| t.elapsed() >= period) {
@@ -412,6 +436,16 @@ pub fn run(
                     }
                 }
                 request = save_requests.select_next_some() => match request {
+                    // One save at a time: requests cannot pile up threads or race on a file.
+                    Ok((id, request)) if !pending_saves.is_empty() => {
+                        let busy = SaveMapResponse {
+                            success: false,
+                            message: format!("'{}': another save is in progress, try again", request.path),
+                        };
+                        if let Err(e) = save_map.send_response(id, busy) {
+                            log.log(LogLevel::Warn, &format!("~/save_map: could not reply: {e:?}"));
+                        }
+                    }
                     Ok((id, request)) => {
                         let map = tracker.map().map(|m| m.map.clone());
                         pending_saves.push(save(id, request, map).boxed());
@@ -443,6 +477,13 @@ pub fn run(
                         &format!("~/clear_map: a request could not be read: {e}")),
                 },
                 _ = diagnostics_timer.next().fuse() => {
+                    if watch_dds && dds_threads() < DDS_THREADS {
+                        let message = "RustDDS's threads have ended (they end when a wait of \
+                            theirs is interrupted, as after SIGSTOP and SIGCONT): the node can \
+                            neither hear nor be heard, so it exits";
+                        log.log(LogLevel::Fatal, message);
+                        break Err(NodeError::Dds(message.into()));
+                    }
                     let status = diagnostic_status(&tracker, config, &latencies,
                         dropped_at_last_report, started, &names.node, &hardware_id);
                     dropped_at_last_report = tracker.counters.joint_states_dropped;
@@ -456,13 +497,35 @@ pub fn run(
                             &format!("/diagnostics: could not publish: {e}"));
                     }
                 }
-                _ = shutdown.recv().fuse() => break,
+                _ = shutdown.recv().fuse() => break Ok(()),
             }
+        };
+        // A save in flight finishes (its file whole) and is answered before the node goes.
+        while let Some((id, response)) = pending_saves.next().await {
+            log.log(LogLevel::Info, &format!("~/save_map: {}", response.message));
+            let _ = save_map.send_response(id, response);
         }
+        outcome
     });
     log.log(LogLevel::Info, "shutting down");
     node.stop_spinner();
-    Ok(())
+    outcome
+}
+
+/// RustDDS's threads: its discovery and its participant's event loop.
+const DDS_THREADS: usize = 2;
+
+/// How many of this process's threads are RustDDS's (by the names it gives them, as Linux keeps
+/// their first 15 bytes); 0 where that cannot be read.
+fn dds_threads() -> usize {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0;
+    };
+    tasks
+        .filter_map(|task| task.ok())
+        .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
+        .filter(|name| name.starts_with("RustDDS"))
+        .count()
 }
 
 /// Writes the map for `~/save_map` off the node's loop: distances go on meanwhile.
@@ -482,7 +545,6 @@ async fn save(
         .map(str::to_ascii_lowercase);
     let response = match (map, extension.as_deref()) {
         (None, _) => failure("there is no map to save".into()),
-        (_, Some("bt" | "ot")) if request.path.is_empty() => failure("the path is empty".into()),
         (Some(map), Some("bt" | "ot")) => {
             let target = path.clone();
             match smol::unblock(move || map.write_file(&target)).await {
@@ -602,6 +664,10 @@ fn diagnostic_status(
             "distances_published",
             counters.distances_published.to_string(),
         ),
+        (
+            "distances_not_sent",
+            counters.distances_not_sent.to_string(),
+        ),
         ("distances_in_last_period", latencies.len().to_string()),
         ("max_latency_in_last_period_s", seconds(max_latency)),
         ("cylinders_without_pose", without_pose.to_string()),
@@ -618,5 +684,58 @@ fn diagnostic_status(
         message,
         hardware_id: hardware_id.into(),
         values,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(vars: &[(&str, &str)]) -> Result<DdsSettings, NodeError> {
+        DdsSettings::from_environment(|name| {
+            vars.iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, v)| v.to_string())
+        })
+    }
+
+    #[test]
+    fn the_ros_environment_sets_domain_and_range() {
+        let local = |domain_id, localhost_only| DdsSettings {
+            domain_id,
+            localhost_only,
+        };
+        assert_eq!(settings(&[]).unwrap(), local(0, false));
+        assert_eq!(
+            settings(&[("ROS_DOMAIN_ID", " 42 ")]).unwrap(),
+            local(42, false)
+        );
+        assert_eq!(settings(&[("ROS_DOMAIN_ID", "")]).unwrap(), local(0, false));
+        assert_eq!(
+            settings(&[("ROS_LOCALHOST_ONLY", "1")]).unwrap(),
+            local(0, true)
+        );
+        assert_eq!(
+            settings(&[("ROS_LOCALHOST_ONLY", "0")]).unwrap(),
+            local(0, false)
+        );
+        for range in ["LOCALHOST", "localhost", "OFF"] {
+            let got = settings(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", range)]).unwrap();
+            assert_eq!(got, local(0, true), "{range}");
+        }
+        for range in ["SUBNET", "SYSTEM_DEFAULT", ""] {
+            let got = settings(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", range)]).unwrap();
+            assert_eq!(got, local(0, false), "{range}");
+        }
+        for (name, value) in [
+            ("ROS_DOMAIN_ID", "233"),
+            ("ROS_DOMAIN_ID", "-1"),
+            ("ROS_DOMAIN_ID", "seven"),
+            ("ROS_LOCALHOST_ONLY", "yes"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "GALAXY"),
+        ] {
+            let error = settings(&[(name, value)]).unwrap_err().to_string();
+            assert!(error.contains(name) && error.contains(value), "{error}");
+        }
     }
 }

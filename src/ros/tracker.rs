@@ -1,7 +1,7 @@
 //! The node's logic without DDS: joint states in (checked, merged), distances and markers out,
 //! the map held as an immutable snapshot, counters for /diagnostics.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -47,6 +47,25 @@ pub enum Rejection {
     NoKnownJoint(Vec<String>),
 }
 
+/// Joint states naming more joints than this are dropped: checking them must stay cheap.
+const MAX_JOINT_NAMES: usize = 10_000;
+/// Names listed in a log line at most.
+const NAMES_TOLD: usize = 10;
+
+/// The first few names, and how many more: a log line stays short whatever a message holds.
+pub fn name_list(names: &[String]) -> String {
+    let mut text = names
+        .iter()
+        .take(NAMES_TOLD)
+        .map(String::as_str)
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > NAMES_TOLD {
+        text.push_str(&format!(" and {} more", names.len() - NAMES_TOLD));
+    }
+    text
+}
+
 impl Rejection {
     /// The kind of problem, for throttling each kind on its own.
     pub fn kind(&self) -> &'static str {
@@ -68,7 +87,7 @@ impl std::fmt::Display for Rejection {
             Rejection::NoKnownJoint(names) => write!(
                 f,
                 "none of its joints is a joint of the robot: {}",
-                names.join(", ")
+                name_list(names)
             ),
         }
     }
@@ -97,6 +116,8 @@ pub struct Counters {
     /// in the subscription's queue before they were read).
     pub joint_states_lost: u64,
     pub distances_published: u64,
+    /// Computed but not sent: the publisher refused (a reliable subscriber's window was full).
+    pub distances_not_sent: u64,
 }
 
 /// The robot, its last known joint positions, the map, and the query.
@@ -185,8 +206,12 @@ impl Tracker {
     pub fn note_sequence(&mut self, publisher: &[u8], sequence: i64) {
         match self.sequences.get_mut(publisher) {
             Some(last) => {
-                if sequence > *last + 1 {
-                    self.counters.joint_states_lost += (sequence - *last - 1) as u64;
+                // The numbers come from the remote writer: no arithmetic on them may overflow.
+                let gap = i128::from(sequence) - i128::from(*last) - 1;
+                if gap > 0 {
+                    let gap = u64::try_from(gap).unwrap_or(u64::MAX);
+                    self.counters.joint_states_lost =
+                        self.counters.joint_states_lost.saturating_add(gap);
                 }
                 *last = (*last).max(sequence);
             }
@@ -207,6 +232,11 @@ impl Tracker {
 
     fn check_and_set(&mut self, state: &JointState) -> Result<Accepted, Rejection> {
         let names = state.name.len();
+        if names > MAX_JOINT_NAMES {
+            return Err(Rejection::Lengths(format!(
+                "{names} names, more than the {MAX_JOINT_NAMES} a joint state may carry"
+            )));
+        }
         let length_error = |field: &str, n: usize| {
             Rejection::Lengths(format!("{n} {field} values for {names} names"))
         };
@@ -220,8 +250,9 @@ impl Tracker {
         }
         let mut accepted = Accepted::default();
         let mut known = Vec::with_capacity(names);
-        for (i, (name, &value)) in state.name.iter().zip(&state.position).enumerate() {
-            if state.name[..i].contains(name) {
+        let mut seen = HashSet::with_capacity(names);
+        for (name, &value) in state.name.iter().zip(&state.position) {
+            if !seen.insert(name.as_str()) {
                 return Err(Rejection::Duplicate(name.clone()));
             }
             let movable = self.robot.tree().joint_index(name).is_some_and(|j| {

@@ -59,6 +59,7 @@ class Client:
         self.dds = dds
         self.joint_writer = w.writer(dds, w.topic_name(joint_states), w.JointState, reliable=reliable)
         self.distance_reader = w.reader(dds, w.topic_name(distances), w.DistanceArray, depth=1000)
+        self.taken = []
         self._stamp = 0
 
     def wait_for_node(self, timeout=TIMEOUT):
@@ -78,16 +79,21 @@ class Client:
         return stamp
 
     def answer(self, stamp, timeout=TIMEOUT):
-        """The DistanceArray whose header carries `stamp` (earlier ones are dropped)."""
+        """The DistanceArray whose header carries `stamp`; every message taken on the way is kept in
+        `self.taken`, in the order of arrival."""
         got = w.take_until(self.distance_reader,
                            lambda s: any(m.header.stamp == stamp for m in s), timeout)
+        self.taken.extend(got)
         return next(m for m in got if m.header.stamp == stamp)
 
     def ask(self, names, positions, timeout=TIMEOUT):
         return self.answer(self.send(names, positions), timeout)
 
     def drain(self):
-        return [s for s in self.distance_reader.take(N=100_000) if not isinstance(s, w.InvalidSample)]
+        """Takes what has arrived (kept in `self.taken` too)."""
+        got = [s for s in self.distance_reader.take(N=100_000) if not isinstance(s, w.InvalidSample)]
+        self.taken.extend(got)
+        return got
 
 
 def wait_until(predicate, timeout=TIMEOUT, step=0.05):

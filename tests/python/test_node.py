@@ -7,6 +7,7 @@ import math
 import random
 from dataclasses import dataclass, field
 import signal
+import subprocess
 import threading
 import time
 
@@ -303,8 +304,9 @@ def test_bad_joint_states_are_dropped_and_counted_and_the_node_goes_on(nodes, dd
     positions["joint_2"] = -0.3
     mixed = client.ask(["gripper_left", "joint_2"], [math.nan, -0.3])
     check_distances(mixed, positions, voxels, SHIPPED_MARGIN)
-    answered = [m.header.stamp for m in client.drain()] + [last.header.stamp, mixed.header.stamp]
-    assert not set(map(repr, bad_stamps)) & set(map(repr, answered))
+    client.drain()
+    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in client.taken}
+    assert not {(b.sec, b.nanosec) for b in bad_stamps} & answered
     # /diagnostics counts them (one report per second; wait for the one that has seen them all).
     reports = w.take_until(diagnostics, lambda s: any(
         diagnostics_values(d.status[0]).get("joint_states_dropped") == str(len(bad)) for d in s))
@@ -312,6 +314,8 @@ def test_bad_joint_states_are_dropped_and_counted_and_the_node_goes_on(nodes, dd
                   if diagnostics_values(d.status[0]).get("joint_states_dropped") == str(len(bad)))
     values = diagnostics_values(status)
     assert values["joint_states_received"] == str(len(bad) + 3)
+    # Published: the first, the last and the mixed one; nothing for the bad ones.
+    assert values["distances_published"] == "3"
     assert values["joint_states_with_unknown_names"] == "1"
     assert status.level >= w.DiagnosticStatus.WARN and "dropped" in status.message
     text = node.output()
@@ -421,19 +425,21 @@ def test_save_map_writes_bt_and_ot_that_octomap_reads_and_refuses_bad_paths(node
 
 
 def test_newest_joint_state_wins_when_they_come_faster_than_processed(nodes, dds):
-    nodes()
+    # The paper's method with a wide margin takes milliseconds per joint state: a burst outruns it.
+    nodes(ros_args=["-p", "distance.method:=bounding_box", "-p", "distance.max_distance:=3.0"])
     client = Client(dds)
     diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
     client.wait_for_node()
     w.wait_matched(diagnostics)
-    sent = [client.send(SHIPPED_JOINTS, [0.001 * k] * 6) for k in range(400)]
-    last = client.answer(sent[-1])
-    answers = [m.header.stamp for m in client.drain()]
+    sent = [client.send(SHIPPED_JOINTS, [0.001 * k] * 6) for k in range(60)]
+    client.answer(sent[-1])
+    client.drain()
     keys = [(s.sec, s.nanosec) for s in sent]
-    got = [(s.sec, s.nanosec) for s in answers] + [(last.header.stamp.sec, last.header.stamp.nanosec)]
-    got = sorted(set(got))
-    # Answers are for sent messages, in order, the newest among them.
-    assert set(got) <= set(keys) and got[-1] == keys[-1]
+    got = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in client.taken]
+    # Answers are for sent messages, in the order sent, the last among them; not one per message.
+    assert set(got) <= set(keys) and got == sorted(got) and len(set(got)) == len(got)
+    assert got[-1] == keys[-1] and len(got) < len(sent)
+
     def settled(status):
         values = diagnostics_values(status)
         return int(values["joint_states_received"]) + int(values["joint_states_lost"]) == len(sent)
@@ -441,11 +447,31 @@ def test_newest_joint_state_wins_when_they_come_faster_than_processed(nodes, dds
     reports = w.take_until(diagnostics, lambda s: any(settled(d.status[0]) for d in s))
     values = diagnostics_values(next(d.status[0] for d in reports if settled(d.status[0])))
     # Every message is answered, or counted: skipped (superseded by a newer one before its turn) or
-    # lost (a gap in the publisher's sequence numbers: best-effort delivery, or a full queue).
+    # lost (a gap in the publisher's sequence numbers).
+    assert int(values["distances_published"]) == len(got)
     assert int(values["distances_published"]) + int(values["joint_states_skipped"]) \
         == int(values["joint_states_received"])
     assert values["joint_states_dropped"] == "0"
-    assert len(got) <= int(values["distances_published"])
+
+
+def test_a_node_whose_dds_stops_says_so_and_exits(nodes, dds):
+    """RustDDS's threads end when their wait is interrupted, as after SIGSTOP and SIGCONT: the node then
+    cannot be heard, so it must exit with an error (for a supervisor to restart it), not go silent."""
+    node = nodes()
+    client = Client(dds)
+    client.wait_for_node()
+    client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    for _ in range(30):  # a stop interrupts the wait only when it finds the threads waiting
+        node.proc.send_signal(signal.SIGSTOP)
+        time.sleep(0.05)
+        node.proc.send_signal(signal.SIGCONT)
+        try:
+            node.proc.wait(2.0)
+            break
+        except subprocess.TimeoutExpired:
+            pass
+    assert node.proc.returncode == 1, node.output()
+    assert "RustDDS's threads have ended" in node.output()
 
 
 def test_diagnostics_warn_without_joint_states_and_are_ok_while_they_flow(nodes, dds):
