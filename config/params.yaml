@@ -89,3 +89,32 @@
       joint_state_timeout: 0.5
       # distance_markers (RViz) are published at most this often, Hz, >= 0; 0: never. Default 10.0.
       marker_rate: 10.0
+    # Live depth clouds into the map (`odt run`): each cloud is brought into world_frame with /tf and /tf_static at its
+    # stamp, the robot filtered out at that stamp (map.self_filter_padding), cropped and downsampled, then inserted
+    # with ray clearing from the sensor origin, on a thread of its own: distances never wait for a cloud.
+    clouds:
+      # sensor_msgs/PointCloud2 topics (relative names resolve against the namespace). Default []: no clouds.
+      topics: []
+      # Reliable subscriptions (matched by reliable publishers only, lost fragments sent again) instead of best
+      # effort (sensor-data QoS, matched by every publisher). Default false.
+      reliable: false
+      # Rays longer than this are cleared up to it and give no hit, m; negative: unlimited. Default -1.0.
+      max_range: -1.0
+      # Only points in this box of the world frame count: [min_x, min_y, min_z, max_x, max_y, max_z], m.
+      # Default []: no box.
+      crop_box: []
+      # Downsampling leaf, m (one point per leaf: the centroid of its points); 0: none. Default 0.0.
+      downsample: 0.0
+      # A transform or joint state within this of a cloud's stamp stands for it when none brackets it, s, >= 0.
+      # Default 0.05.
+      tf_tolerance: 0.05
+      # How long a cloud waits for its transform and joint state to arrive, s, >= 0. Default 0.2.
+      wait: 0.2
+      # Clouds with more points are dropped. Default 5000000.
+      max_points: 5000000
+      # Clouds stamped further than this from the node's clock (past or future) are dropped, s, > 0. Default 10.0.
+      max_stamp_offset: 10.0
+      # occupied_voxels (the occupied cells' centres, for RViz) at most this often, Hz, >= 0; 0: never. Default 1.0.
+      occupied_voxels_rate: 1.0
+      # Threads that integrate a cloud, >= 1 (the other cores stay with the distances). Default 1.
+      threads: 1

@@ -5,13 +5,15 @@ mod params;
 
 use std::path::PathBuf;
 
-use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 pub use params::{resolve_path, ParamOrigin, ParamReader, ParamValue, Parameters};
 
 use crate::distance::{DistanceQuery, Method};
-use crate::map::{CadMode, CadModel, MapConfig, OccupancyModel, OccupancyParams};
+use crate::map::{
+    Aabb, CadMode, CadModel, CloudFilter, MapConfig, OccupancyModel, OccupancyParams,
+};
 use crate::robot::{PackageMap, RobotConfig};
 
 /// The node's name, and the section of the params file that configures ODT.
@@ -41,6 +43,17 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "node.service_mapping",
     "node.joint_state_timeout",
     "node.marker_rate",
+    "clouds.topics",
+    "clouds.reliable",
+    "clouds.max_range",
+    "clouds.crop_box",
+    "clouds.downsample",
+    "clouds.tf_tolerance",
+    "clouds.wait",
+    "clouds.max_points",
+    "clouds.max_stamp_offset",
+    "clouds.occupied_voxels_rate",
+    "clouds.threads",
 ];
 
 /// The parameters of each CAD model NAME listed in `map.cad.models`, as `map.cad.NAME.<suffix>`.
@@ -90,6 +103,32 @@ pub struct Config {
     pub map: MapConfig,
     pub distance: DistanceQuery,
     pub node: NodeConfig,
+    pub clouds: CloudConfig,
+}
+
+/// Live depth clouds into the node's map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CloudConfig {
+    /// `sensor_msgs/PointCloud2` topics; none: the map changes only through the services.
+    pub topics: Vec<String>,
+    /// Reliable subscriptions (matched by reliable publishers only) instead of best effort.
+    pub reliable: bool,
+    /// Rays longer than this are cleared up to it and give no hit, m; `None`: unlimited.
+    pub max_range: Option<f64>,
+    /// The crop box (world frame) and the downsampling leaf.
+    pub filter: CloudFilter,
+    /// A transform or joint state this close to a cloud's stamp stands for it, s.
+    pub tf_tolerance: f64,
+    /// How long a cloud waits for its transform and joint state to arrive, s.
+    pub wait: f64,
+    /// Larger clouds are dropped.
+    pub max_points: u64,
+    /// A stamp further than this from the node's clock is dropped, s.
+    pub max_stamp_offset: f64,
+    /// `occupied_voxels` at most this often, Hz; 0: never.
+    pub occupied_voxels_rate: f64,
+    /// Threads that integrate a cloud (the others stay with the distances).
+    pub threads: usize,
 }
 
 /// How ROS 2 services are carried over DDS: each ROS middleware (rmw) does it its own way, and a
@@ -148,6 +187,7 @@ impl Config {
         let map = map_config(&mut p)?;
         let distance = distance_query(&mut p)?;
         let node = node_config(&mut p)?;
+        let clouds = cloud_config(&mut p)?;
         let mut known: Vec<String> = KNOWN_PARAMETERS.iter().map(|s| s.to_string()).collect();
         for model in &map.cad_models {
             for suffix in CAD_MODEL_PARAMETERS {
@@ -168,8 +208,44 @@ impl Config {
             map,
             distance,
             node,
+            clouds,
         })
     }
+}
+
+fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
+    let (topics, _) = p.strings("clouds.topics")?;
+    let max_range = p.double("clouds.max_range", -1.0)?;
+    let crop = p.optional_doubles("clouds.crop_box", 6)?.map(|v| Aabb {
+        min: Point3::new(v[0], v[1], v[2]),
+        max: Point3::new(v[3], v[4], v[5]),
+    });
+    if let Some(crop) = crop.filter(|c| (0..3).any(|a| c.min[a] > c.max[a])) {
+        return Err(ConfigError::Value {
+            name: "clouds.crop_box".into(),
+            origin: ParamOrigin::CommandLine,
+            message: format!(
+                "min {:?} is above max {:?} on some axis",
+                crop.min.coords.as_slice(),
+                crop.max.coords.as_slice()
+            ),
+        });
+    }
+    Ok(CloudConfig {
+        topics,
+        reliable: p.boolean("clouds.reliable", false)?,
+        max_range: (max_range >= 0.0).then_some(max_range),
+        filter: CloudFilter {
+            crop,
+            leaf: p.double_at_least("clouds.downsample", 0.0, 0.0)?,
+        },
+        tf_tolerance: p.double_at_least("clouds.tf_tolerance", 0.05, 0.0)?,
+        wait: p.double_at_least("clouds.wait", 0.2, 0.0)?,
+        max_points: p.integer_at_least("clouds.max_points", 5_000_000, 1)? as u64,
+        max_stamp_offset: p.double_between("clouds.max_stamp_offset", 10.0, 0.0, f64::INFINITY)?,
+        occupied_voxels_rate: p.double_at_least("clouds.occupied_voxels_rate", 1.0, 0.0)?,
+        threads: p.integer_at_least("clouds.threads", 1, 1)? as usize,
+    })
 }
 
 fn node_config(p: &mut ParamReader) -> Result<NodeConfig, ConfigError> {

@@ -463,6 +463,21 @@ impl ParamReader {
     }
 
     /// A double array of exactly `len` finite values.
+    /// `len` finite doubles, or `None` when the parameter is absent or `[]`.
+    pub fn optional_doubles(
+        &mut self,
+        name: &str,
+        len: usize,
+    ) -> Result<Option<Vec<f64>>, ConfigError> {
+        match self.values.get(name) {
+            None | Some((ParamValue::EmptyArray, _)) => {
+                self.take(name);
+                Ok(None)
+            }
+            Some(_) => self.doubles(name, &[], len).map(Some),
+        }
+    }
+
     pub fn doubles(
         &mut self,
         name: &str,

@@ -56,7 +56,8 @@ impl OccupancyMap {
         }
         let grid = self.grid;
         let (lo, hi) = ray_region(&grid, points, &origin, max_range);
-        let parts = on_all_cores(points, threads_for(points.len()), |_, part| {
+        let threads = threads_for(points.len()).min(self.insert_threads);
+        let parts = on_all_cores(points, threads, |_, part| {
             cast_rays(&grid, part, &origin, max_range, lo, hi)
         });
         let mut report = InsertionReport::default();

@@ -6,6 +6,7 @@ mod cad;
 mod cells;
 mod cores;
 mod files;
+mod filter;
 mod insert;
 mod key;
 mod occupancy;
@@ -19,6 +20,7 @@ use thiserror::Error;
 
 pub use cad::{CadMode, CadModel, CadReport};
 pub use files::MapFormat;
+pub use filter::CloudFilter;
 pub use insert::InsertionReport;
 pub use key::{Grid, Key, TREE_DEPTH};
 pub use occupancy::{log_odds, OccupancyModel, OccupancyParams};
@@ -148,6 +150,8 @@ pub struct OccupancyMap {
     /// Cells that sensor rays never clear while `protect_static` holds.
     static_cells: BrickMap<1>,
     protect_static: bool,
+    /// Threads an insertion may use (the node leaves cores to the distances).
+    insert_threads: usize,
 }
 
 impl OccupancyMap {
@@ -164,6 +168,7 @@ impl OccupancyMap {
             tree: Octree::new(),
             static_cells: BrickMap::new(),
             protect_static: true,
+            insert_threads: cores::cores(),
         })
     }
 
@@ -219,6 +224,23 @@ impl OccupancyMap {
     }
 
     /// Whether sensor rays leave static cells alone (the default) or may clear them.
+    /// The centres of the occupied leaves (a pruned leaf: one centre), world frame.
+    pub fn occupied_centres(&self) -> Vec<Point3<f64>> {
+        let mut centres = Vec::new();
+        self.for_each_occupied(None, |v| centres.push(v.center));
+        centres
+    }
+
+    /// Whether any cell is known (occupied or free); O(1).
+    pub fn has_known_cells(&self) -> bool {
+        self.tree.node_count() > 0
+    }
+
+    /// At most `threads` (>= 1) threads for each insertion; all cores by default.
+    pub fn set_insert_threads(&mut self, threads: usize) {
+        self.insert_threads = threads.max(1);
+    }
+
     pub fn set_protect_static(&mut self, protect: bool) {
         self.protect_static = protect;
     }
@@ -232,7 +254,8 @@ impl OccupancyMap {
     /// With `mark_static`, the cells become static. Keys are computed on all cores.
     pub fn insert_point_hits(&mut self, points: &[Point3<f32>], mark_static: bool) {
         let grid = self.grid;
-        let parts = cores::on_all_cores(points, cores::threads_for(points.len()), |_, part| {
+        let threads = cores::threads_for(points.len()).min(self.insert_threads);
+        let parts = cores::on_all_cores(points, threads, |_, part| {
             let mut counts = HitCounts::default();
             for key in part.iter().filter_map(|p| grid.key_of(p)) {
                 counts.add(key);

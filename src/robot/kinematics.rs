@@ -425,6 +425,22 @@ impl JointPositions {
     pub fn get(&self, tree: &KinematicTree, name: &str) -> Option<f64> {
         tree.joint_index(name).and_then(|j| self.values[j])
     }
+
+    /// The positions `fraction` (0..1) of the way from `self` to `later`, joint by joint; a joint
+    /// known in only one of them is unknown (a guess would place the robot where it may not be).
+    pub fn interpolate(&self, later: &Self, fraction: f64) -> Self {
+        Self {
+            values: self
+                .values
+                .iter()
+                .zip(&later.values)
+                .map(|(a, b)| match (a, b) {
+                    (Some(a), Some(b)) => Some(a + (b - a) * fraction),
+                    _ => None,
+                })
+                .collect(),
+        }
+    }
 }
 
 /// A joint value that cannot be taken.

@@ -71,6 +71,8 @@ pub const TYPE_NAMES: &[&str] = &[
     "odt_msgs/msg/DistanceArray",
     "visualization_msgs/msg/MarkerArray",
     "diagnostic_msgs/msg/DiagnosticArray",
+    "sensor_msgs/msg/PointCloud2",
+    "tf2_msgs/msg/TFMessage",
     "odt_msgs/srv/SaveMap_Request",
     "odt_msgs/srv/SaveMap_Response",
     "std_srvs/srv/Empty_Request",
@@ -97,6 +99,8 @@ pub fn roundtrip(type_name: &str, bytes: &[u8]) -> Result<(serde_json::Value, Ve
         "diagnostic_msgs/msg/DiagnosticArray" => {
             roundtrip_as::<msg::DiagnosticArray>(bytes, type_name)
         }
+        "sensor_msgs/msg/PointCloud2" => roundtrip_as::<msg::PointCloud2>(bytes, type_name),
+        "tf2_msgs/msg/TFMessage" => roundtrip_as::<msg::TFMessage>(bytes, type_name),
         "odt_msgs/srv/SaveMap_Request" => roundtrip_as::<msg::SaveMapRequest>(bytes, type_name),
         "odt_msgs/srv/SaveMap_Response" => roundtrip_as::<msg::SaveMapResponse>(bytes, type_name),
         "std_srvs/srv/Empty_Request" | "std_srvs/srv/Empty_Response" => {

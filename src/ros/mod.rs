@@ -3,9 +3,13 @@
 //! It holds no geometry: the robot, the map and the distances come from the core.
 
 pub mod cdr;
+pub mod cloud;
 pub mod msg;
 pub mod names;
 mod node;
+pub mod sensing;
+pub mod tf;
+mod timed;
 pub mod tracker;
 
 pub use node::{run, DdsSettings, NodeError, NodeSettings};

@@ -307,3 +307,78 @@ pub struct Empty {
     pub structure_needs_at_least_one_member: u8,
 }
 service_half!(Empty);
+
+/// `sensor_msgs/msg/PointField`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PointField {
+    pub name: String,
+    pub offset: u32,
+    pub datatype: u8,
+    pub count: u32,
+}
+ros_message!(PointField, "sensor_msgs", "PointField");
+
+impl PointField {
+    pub const FLOAT32: u8 = 7;
+    pub const FLOAT64: u8 = 8;
+}
+
+/// `sensor_msgs/msg/PointCloud2`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PointCloud2 {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub fields: Vec<PointField>,
+    pub is_bigendian: bool,
+    pub point_step: u32,
+    pub row_step: u32,
+    pub data: ByteBuf,
+    pub is_dense: bool,
+}
+ros_message!(PointCloud2, "sensor_msgs", "PointCloud2");
+
+/// `geometry_msgs/msg/Transform`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+ros_message!(Transform, "geometry_msgs", "Transform");
+
+/// `geometry_msgs/msg/TransformStamped`: `child_frame_id` in `header.frame_id`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+ros_message!(TransformStamped, "geometry_msgs", "TransformStamped");
+
+/// `tf2_msgs/msg/TFMessage`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TFMessage {
+    pub transforms: Vec<TransformStamped>,
+}
+ros_message!(TFMessage, "tf2_msgs", "TFMessage");
+
+impl Time {
+    /// Nanoseconds since the epoch (or since the clock's start).
+    pub fn nanos(&self) -> i64 {
+        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+    }
+
+    pub fn from_nanos(nanos: i64) -> Self {
+        Time {
+            sec: i32::try_from(nanos.div_euclid(1_000_000_000)).unwrap_or(i32::MAX),
+            nanosec: nanos.rem_euclid(1_000_000_000) as u32,
+        }
+    }
+}
+
+/// The wall clock, ns since the Unix epoch (the clock of stamps and of DDS reception times).
+pub fn wall_nanos() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}

@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use std::io::Write as _;
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use futures::stream::FuturesUnordered;
@@ -21,11 +22,15 @@ use thiserror::Error;
 use crate::config::{Config, RequestReplyMapping};
 
 use super::msg::{
-    DiagnosticArray, DiagnosticStatus, DistanceArray, Empty, Header, JointState, KeyValue,
-    MarkerArray, RosMessage, SaveMapRequest, SaveMapResponse, Time,
+    wall_nanos, DiagnosticArray, DiagnosticStatus, DistanceArray, Empty, Header, JointState,
+    KeyValue, MarkerArray, PointCloud2, RosMessage, SaveMapRequest, SaveMapResponse, TFMessage,
+    Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
+use super::sensing::{CloudStats, Command, Endpoints, MapUpdate, Sensing};
+use super::tracker::JointHistory;
 use super::tracker::{Tracker, TrackerError};
+use crate::map::OccupancyMap;
 
 /// Where the node's DDS traffic may go, from the ROS 2 environment variables.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -227,19 +232,162 @@ fn publisher<M: RosMessage>(
         .map_err(dds_error(name))
 }
 
-/// The wall clock, ns since the Unix epoch (the clock of DDS reception times).
-fn wall_nanos() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+fn now_stamp() -> Time {
+    Time::from_nanos(wall_nanos())
 }
 
-fn now_stamp() -> Time {
-    let nanos = wall_nanos();
-    Time {
-        sec: i32::try_from(nanos / 1_000_000_000).unwrap_or(i32::MAX),
-        nanosec: (nanos % 1_000_000_000) as u32,
+/// The distances and their markers, published together: after a joint state, and after a map
+/// update with the last one.
+struct Outputs {
+    distances: ros2_client::dds::Publisher<DistanceArray>,
+    markers: ros2_client::dds::Publisher<MarkerArray>,
+    marker_period: Option<Duration>,
+    last_markers: Option<Instant>,
+    world_frame: String,
+    /// The node's latencies since the last diagnostics report, s.
+    latencies: Vec<f64>,
+}
+
+impl Outputs {
+    /// Computes and publishes the distances at the last known positions, stamped `stamp`;
+    /// `since` is when what they answer arrived (wall ns from DDS, or an instant).
+    fn publish(&mut self, tracker: &mut Tracker, stamp: Time, since: Since, log: &mut Logger) {
+        let header = Header {
+            stamp,
+            frame_id: self.world_frame.clone(),
+        };
+        let (mut message, placed, report) = tracker.distances(header);
+        message.latency = match since {
+            Since::Wall(at) => (wall_nanos() - at).max(0) as f64 * 1e-9,
+            Since::Instant(at) => at.elapsed().as_secs_f64(),
+        };
+        let marker_header = message.header.clone();
+        self.latencies.push(message.latency);
+        match self.distances.publish(message) {
+            Ok(()) => tracker.counters.distances_published += 1,
+            Err(e) => {
+                tracker.counters.distances_not_sent += 1;
+                log.throttled(
+                    "publish",
+                    LogLevel::Error,
+                    &format!("distances: could not publish: {e}"),
+                );
+            }
+        }
+        if let Some(period) = self.marker_period {
+            if self.last_markers.is_none_or(|t| t.elapsed() >= period) {
+                self.last_markers = Some(Instant::now());
+                let array = tracker.markers(&marker_header, &placed, &report);
+                if let Err(e) = self.markers.publish(array) {
+                    log.throttled(
+                        "markers",
+                        LogLevel::Warn,
+                        &format!("distance_markers: could not publish: {e}"),
+                    );
+                }
+            }
+        }
     }
+}
+
+#[derive(Clone, Copy)]
+enum Since {
+    Wall(i64),
+    Instant(Instant),
+}
+
+/// The node's end of the sensing thread.
+struct SensingLink {
+    commands: smol::channel::Sender<Command>,
+    joints: Arc<Mutex<JointHistory>>,
+    stats: Arc<Mutex<CloudStats>>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+/// Subscribes the cloud topics and TF and starts the sensing thread (none without cloud topics).
+#[allow(clippy::too_many_arguments)]
+fn start_sensing(
+    node: &mut ros2_client::dds::Node,
+    names: &NodeNames,
+    config: &Config,
+    tracker: &Tracker,
+    updates: smol::channel::Sender<MapUpdate>,
+    warnings: smol::channel::Sender<(&'static str, String)>,
+) -> Result<Option<SensingLink>, NodeError> {
+    if config.clouds.topics.is_empty() {
+        return Ok(None);
+    }
+    // Clouds are large: two waiting at most (the newest wins anyway).
+    let cloud_qos = if config.clouds.reliable {
+        reliable(2)
+    } else {
+        qos(Reliability::BestEffort, 2)
+    };
+    let mut clouds = Vec::new();
+    for topic in &config.clouds.topics {
+        let name = resolved(names, topic)?;
+        let dds_topic = node
+            .create_topic(&name, type_name::<PointCloud2>(), &cloud_qos)
+            .map_err(dds_error(topic))?;
+        let subscription = node
+            .create_subscription::<PointCloud2>(&dds_topic, Some(cloud_qos.clone()))
+            .map_err(dds_error(topic))?;
+        clouds.push((names.resolve(topic)?, subscription));
+    }
+    let subscribe_tf = |node: &mut ros2_client::dds::Node, name: &str, qos: QosProfile| {
+        let topic = node
+            .create_topic(&resolved(names, name)?, type_name::<TFMessage>(), &qos)
+            .map_err(dds_error(name))?;
+        node.create_subscription::<TFMessage>(&topic, Some(qos))
+            .map_err(dds_error(name))
+    };
+    // /tf best effort (it matches every publisher); /tf_static as tf2 latches it.
+    let tf = subscribe_tf(node, "/tf", qos(Reliability::BestEffort, 1000))?;
+    let tf_static = subscribe_tf(
+        node,
+        "/tf_static",
+        reliable(1000).durability(Durability::TransientLocal),
+    )?;
+    let occupied_voxels = publisher::<PointCloud2>(node, names, "occupied_voxels", reliable(1))?;
+    let mut map = tracker
+        .map()
+        .map_or_else(
+            || OccupancyMap::new(config.map.resolution, config.map.occupancy),
+            |m| Ok((*m.map).clone()),
+        )
+        .map_err(|e| NodeError::Tracker(e.into()))?;
+    map.set_insert_threads(config.clouds.threads);
+    let (commands, command_receiver) = smol::channel::unbounded();
+    let joints = Arc::new(Mutex::new(JointHistory::default()));
+    let stats = Arc::new(Mutex::new(CloudStats::default()));
+    let sensing = Sensing {
+        config: config.clouds.clone(),
+        world_frame: config.robot.world_frame.clone(),
+        robot: tracker.robot().clone(),
+        self_filter_padding: config.map.self_filter_padding,
+        map,
+        joints: joints.clone(),
+        stats: stats.clone(),
+        updates,
+        commands: command_receiver,
+        warnings,
+    };
+    let endpoints = Endpoints {
+        clouds,
+        tf,
+        tf_static,
+        occupied_voxels,
+    };
+    let thread = std::thread::Builder::new()
+        .name("odt sensing".into())
+        .spawn(move || sensing.run(endpoints))
+        .map_err(|e| NodeError::Dds(format!("starting the sensing thread: {e}")))?;
+    Ok(Some(SensingLink {
+        commands,
+        joints,
+        stats,
+        thread,
+    }))
 }
 
 /// Runs the node until `shutdown` receives (or its sender is dropped).
@@ -290,8 +438,25 @@ pub fn run(
     let joint_states = node
         .create_subscription::<JointState>(&joint_topic, Some(joint_qos))
         .map_err(dds_error("joint_states"))?;
-    let distances = publisher::<DistanceArray>(&mut node, names, "distances", reliable(10))?;
-    let markers = publisher::<MarkerArray>(&mut node, names, "distance_markers", reliable(1))?;
+    let mut outputs = Outputs {
+        distances: publisher(&mut node, names, "distances", reliable(10))?,
+        markers: publisher(&mut node, names, "distance_markers", reliable(1))?,
+        marker_period: (config.node.marker_rate > 0.0)
+            .then(|| Duration::from_secs_f64((1.0 / config.node.marker_rate).min(1e6))),
+        last_markers: None,
+        world_frame: config.robot.world_frame.clone(),
+        latencies: Vec::new(),
+    };
+    let (update_sender, map_updates) = smol::channel::bounded(1);
+    let (warning_sender, sensing_warnings) = smol::channel::bounded(64);
+    let sensing = start_sensing(
+        &mut node,
+        names,
+        config,
+        &tracker,
+        update_sender.clone(),
+        warning_sender.clone(),
+    )?;
     let diagnostics = publisher::<DiagnosticArray>(&mut node, names, "/diagnostics", reliable(10))?;
 
     let mapping = match config.node.service_mapping {
@@ -340,14 +505,13 @@ pub fn run(
             tracker.map().map_or(0, |m| m.revision),
         ),
     );
-    let world_frame = robot.world_frame.clone();
     let hardware_id = format!("{} {}", robot.brand, robot.model);
     let started = Instant::now();
-    let marker_period = (config.node.marker_rate > 0.0)
-        .then(|| Duration::from_secs_f64((1.0 / config.node.marker_rate).min(1e6)));
-    let mut last_markers: Option<Instant> = None;
-    let mut latencies: Vec<f64> = Vec::new();
     let mut dropped_at_last_report = 0;
+    // The last joint state used: the stamp of the distances a map update publishes.
+    let mut last_used: Option<(Time, Since)> = None;
+    // +1 on every ~/clear_map: a map update made before it is stale.
+    let mut generation = 0;
 
     let outcome = smol::block_on(async {
         let mut joint_stream = std::pin::pin!(joint_states.async_stream());
@@ -408,31 +572,30 @@ pub fn run(
                     }
                     let Some(header) = newest else { continue };
                     tracker.counters.joint_states_skipped += used - 1;
-                    let header = Header { stamp: header.stamp, frame_id: world_frame.clone() };
-                    let (mut message, placed, report) = tracker.distances(header);
-                    message.latency = match received {
-                        Some(at) => (wall_nanos() - at).max(0) as f64 * 1e-9,
-                        None => arrival.elapsed().as_secs_f64(),
-                    };
-                    let marker_header = message.header.clone();
-                    latencies.push(message.latency);
-                    match distances.publish(message) {
-                        Ok(()) => tracker.counters.distances_published += 1,
-                        Err(e) => {
-                            tracker.counters.distances_not_sent += 1;
-                            log.throttled("publish", LogLevel::Error,
-                                &format!("distances: could not publish: {e}"));
+                    if let Some(link) = &sensing {
+                        if let Ok(mut history) = link.joints.lock() {
+                            history.push(header.stamp.nanos(), tracker.positions().clone());
                         }
                     }
-                    if let Some(period) = marker_period {
-                        if last_markers.is_none_or(|t| t.elapsed() >= period) {
-                            last_markers = Some(Instant::now());
-                            let array = tracker.markers(&marker_header, &placed, &report);
-                            if let Err(e) = markers.publish(array) {
-                                log.throttled("markers", LogLevel::Warn,
-                                    &format!("distance_markers: could not publish: {e}"));
-                            }
-                        }
+                    let since = received.map_or(Since::Instant(arrival), Since::Wall);
+                    last_used = Some((header.stamp, since));
+                    outputs.publish(&mut tracker, header.stamp, since, &mut log);
+                }
+                update = map_updates.recv().fuse() => {
+                    let Ok(update) = update else { continue };
+                    if update.generation != generation {
+                        continue;
+                    }
+                    tracker.replace_map(update.map);
+                    // A robot that stands still sees what arrived: the distances at the last
+                    // positions, on the new map.
+                    if let Some((stamp, since)) = last_used {
+                        outputs.publish(&mut tracker, stamp, since, &mut log);
+                    }
+                }
+                warning = sensing_warnings.recv().fuse() => {
+                    if let Ok((kind, text)) = warning {
+                        log.throttled(kind, LogLevel::Warn, &text);
                     }
                 }
                 request = save_requests.select_next_some() => match request {
@@ -463,6 +626,10 @@ pub fn run(
                 }
                 request = clear_requests.select_next_some() => match request {
                     Ok((id, _)) => {
+                        generation += 1;
+                        if let Some(link) = &sensing {
+                            let _ = link.commands.try_send(Command::Clear { generation });
+                        }
                         match tracker.clear_map() {
                             Ok(()) => log.log(LogLevel::Info, &format!(
                                 "~/clear_map: map cleared, revision {}: NO_MAP until it has data again",
@@ -484,10 +651,11 @@ pub fn run(
                         log.log(LogLevel::Fatal, message);
                         break Err(NodeError::Dds(message.into()));
                     }
-                    let status = diagnostic_status(&tracker, config, &latencies,
+                    let clouds = sensing.as_ref().and_then(|link| link.stats.lock().ok().map(|s| *s));
+                    let status = diagnostic_status(&tracker, config, &outputs.latencies, clouds,
                         dropped_at_last_report, started, &names.node, &hardware_id);
                     dropped_at_last_report = tracker.counters.joint_states_dropped;
-                    latencies.clear();
+                    outputs.latencies.clear();
                     let array = DiagnosticArray {
                         header: Header { stamp: now_stamp(), frame_id: String::new() },
                         status: vec![status],
@@ -508,6 +676,11 @@ pub fn run(
         outcome
     });
     log.log(LogLevel::Info, "shutting down");
+    if let Some(link) = sensing {
+        // Closing its command channel ends the sensing thread after the cloud in hand.
+        drop(link.commands);
+        let _ = link.thread.join();
+    }
     node.stop_spinner();
     outcome
 }
@@ -565,10 +738,12 @@ async fn save(
 
 /// The node's health for /diagnostics: ERROR when no distance can be computed, WARN when joint
 /// states are late or dropped or some cylinders have no pose, OK otherwise.
+#[allow(clippy::too_many_arguments)]
 fn diagnostic_status(
     tracker: &Tracker,
     config: &Config,
     latencies: &[f64],
+    clouds: Option<CloudStats>,
     dropped_before: u64,
     started: Instant,
     node: &str,
@@ -673,6 +848,25 @@ fn diagnostic_status(
         ("cylinders_without_pose", without_pose.to_string()),
     ]
     .into_iter()
+    .chain(clouds.into_iter().flat_map(|c| {
+        [
+            ("clouds_received", c.received.to_string()),
+            ("clouds_integrated", c.integrated.to_string()),
+            ("clouds_skipped", c.skipped.to_string()),
+            ("clouds_dropped", c.dropped.to_string()),
+            ("clouds_without_transform", c.without_transform.to_string()),
+            (
+                "clouds_without_joint_state",
+                c.without_joint_state.to_string(),
+            ),
+            (
+                "last_cloud_integration_s",
+                format!("{:.6}", c.last_integration),
+            ),
+            ("last_cloud_points", c.last_points.to_string()),
+            ("bad_transforms", c.bad_transforms.to_string()),
+        ]
+    }))
     .map(|(key, value)| KeyValue {
         key: key.into(),
         value,

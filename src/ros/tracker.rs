@@ -13,6 +13,7 @@ use crate::robot::{JointPositions, JointValueError, Placement, RobotModel};
 use super::msg::{
     self, ColorRGBA, DistanceArray, Header, JointState, Marker, MarkerArray, Point, Vector3,
 };
+use super::timed::{Missing, TimedSamples};
 
 /// A map the distances are computed on; replaced as a whole, never changed in place.
 #[derive(Clone, Debug)]
@@ -26,12 +27,11 @@ pub struct MapSnapshot {
 }
 
 impl MapSnapshot {
-    fn new(map: OccupancyMap, revision: u64) -> Self {
-        let known = map.stats().leaves > 0;
+    fn new(map: Arc<OccupancyMap>, revision: u64) -> Self {
         Self {
-            map: Arc::new(map),
+            known: map.has_known_cells(),
+            map,
             revision,
-            known,
             updated: Instant::now(),
         }
     }
@@ -160,7 +160,7 @@ impl Tracker {
             last_joint_state: None,
             sequences: HashMap::new(),
         };
-        tracker.replace_map(map);
+        tracker.replace_map(Arc::new(map));
         Ok((tracker, warnings))
     }
 
@@ -168,12 +168,17 @@ impl Tracker {
         &self.robot
     }
 
+    /// The last known joint positions.
+    pub fn positions(&self) -> &JointPositions {
+        &self.positions
+    }
+
     pub fn map(&self) -> Option<&MapSnapshot> {
         self.map.as_ref()
     }
 
     /// Makes `map` the current one, a new revision.
-    pub fn replace_map(&mut self, map: OccupancyMap) {
+    pub fn replace_map(&mut self, map: Arc<OccupancyMap>) {
         let revision = self.map.as_ref().map_or(1, |m| m.revision + 1);
         self.map = Some(MapSnapshot::new(map, revision));
     }
@@ -182,7 +187,7 @@ impl Tracker {
     pub fn clear_map(&mut self) -> Result<(), MapError> {
         let mut map = OccupancyMap::new(self.map_config.resolution, self.map_config.occupancy)?;
         map.set_protect_static(self.map_config.static_cad);
-        self.replace_map(map);
+        self.replace_map(Arc::new(map));
         Ok(())
     }
 
@@ -438,4 +443,29 @@ pub enum TrackerError {
     Robot(#[from] crate::robot::RobotError),
     #[error(transparent)]
     Map(#[from] MapError),
+}
+
+/// Joint positions by the stamps of the joint states that gave them, for placing the robot at a
+/// cloud's stamp (the self filter). Bounded: the last 10 s, at most 10,000 entries.
+#[derive(Debug)]
+pub struct JointHistory(TimedSamples<JointPositions>);
+
+impl Default for JointHistory {
+    fn default() -> Self {
+        Self(TimedSamples::new(10_000_000_000, 10_000))
+    }
+}
+
+impl JointHistory {
+    /// Adds the positions in force from `stamp_ns` on.
+    pub fn push(&mut self, stamp_ns: i64, positions: JointPositions) {
+        self.0.push(stamp_ns, positions);
+    }
+
+    /// The positions at `time_ns`: interpolated between the joint states around it, or the
+    /// nearest one within `tolerance_ns`.
+    pub fn at(&self, time_ns: i64, tolerance_ns: i64) -> Result<JointPositions, Missing> {
+        self.0
+            .at(time_ns, tolerance_ns, |a, b, f| a.interpolate(b, f))
+    }
 }

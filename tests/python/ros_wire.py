@@ -116,6 +116,25 @@ class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
     orientation: Quaternion = _new(Quaternion)
 
 
+@dataclass
+@annotate.final
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    ROS_TYPE = "geometry_msgs/msg/Transform"
+    translation: Vector3 = _new(Vector3)
+    rotation: Quaternion = _new(Quaternion)
+
+
+@dataclass
+@annotate.final
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    """`header.frame_id` is the parent frame, `child_frame_id` the child; `transform` maps child-frame
+    coordinates into the parent frame."""
+    ROS_TYPE = "geometry_msgs/msg/TransformStamped"
+    header: Header = _new(Header)
+    child_frame_id: str = ""
+    transform: Transform = _new(Transform)
+
+
 # ---------------------------------------------------------------- sensor_msgs
 
 
@@ -137,6 +156,39 @@ class CompressedImage(IdlStruct, typename="sensor_msgs::msg::dds_::CompressedIma
     header: Header = _new(Header)
     format: str = ""
     data: t.sequence[t.uint8] = _new()
+
+
+@dataclass
+@annotate.final
+class PointField(IdlStruct, typename="sensor_msgs::msg::dds_::PointField_"):
+    ROS_TYPE = "sensor_msgs/msg/PointField"
+    INT8, UINT8, INT16, UINT16, INT32, UINT32, FLOAT32, FLOAT64 = range(1, 9)
+    name: str = ""
+    offset: t.uint32 = 0
+    datatype: t.uint8 = 0
+    count: t.uint32 = 0
+
+
+@dataclass
+@annotate.final
+class PointCloud2(IdlStruct, typename="sensor_msgs::msg::dds_::PointCloud2_"):
+    ROS_TYPE = "sensor_msgs/msg/PointCloud2"
+    header: Header = _new(Header)
+    height: t.uint32 = 0
+    width: t.uint32 = 0
+    fields: t.sequence[PointField] = _new()
+    is_bigendian: bool = False
+    point_step: t.uint32 = 0
+    row_step: t.uint32 = 0
+    # sequence<octet>, as rosidl declares it (a `bytes` annotation would put the same bytes on the wire in
+    # XCDR1 but declare another type to XTypes peers). The binding serialises it with one
+    # `struct.pack_into(f"{n}B", ..., *data)`, so any sized iterable of ints 0..255 works and all cost about
+    # the same, ~40 ns a byte (0.2 s for a 640x480 cloud of 16-byte points): pass `bytes` (cheapest to make,
+    # e.g. ndarray.tobytes()); bytearray, memoryview and array('B') are no faster, a list of ints is as
+    # fast but costs a copy to build. A numpy array is refused (the binding tests `if data:`).
+    # Deserialising yields a list of ints.
+    data: t.sequence[t.uint8] = _new()
+    is_dense: bool = False
 
 
 # ---------------------------------------------------------------- visualization_msgs (Jazzy layout)
@@ -191,6 +243,17 @@ class Marker(IdlStruct, typename="visualization_msgs::msg::dds_::Marker_"):
 class MarkerArray(IdlStruct, typename="visualization_msgs::msg::dds_::MarkerArray_"):
     ROS_TYPE = "visualization_msgs/msg/MarkerArray"
     markers: t.sequence[Marker] = _new()
+
+
+# ---------------------------------------------------------------- tf2_msgs
+
+
+@dataclass
+@annotate.final
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    """What /tf (volatile) and /tf_static (transient local, keep last 1) carry."""
+    ROS_TYPE = "tf2_msgs/msg/TFMessage"
+    transforms: t.sequence[TransformStamped] = _new()
 
 
 # ---------------------------------------------------------------- diagnostic_msgs
@@ -350,9 +413,10 @@ class Empty_Response(IdlStruct, typename="std_srvs::srv::dds_::Empty_Response_")
 
 
 MESSAGE_TYPES = [
-    Time, Duration, Header, ColorRGBA, Point, Vector3, Quaternion, Pose, JointState, CompressedImage,
-    UVCoordinate, MeshFile, Marker, MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray,
-    CylinderDistance, DistanceArray, Log, Gid, NodeEntitiesInfo, ParticipantEntitiesInfo,
+    Time, Duration, Header, ColorRGBA, Point, Vector3, Quaternion, Pose, Transform, TransformStamped,
+    JointState, CompressedImage, PointField, PointCloud2, TFMessage, UVCoordinate, MeshFile, Marker,
+    MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray, CylinderDistance, DistanceArray, Log, Gid,
+    NodeEntitiesInfo, ParticipantEntitiesInfo,
 ]
 SERVICE_TYPES = {  # ROS service type -> (request, response)
     "odt_msgs/srv/SaveMap": (SaveMap_Request, SaveMap_Response),
