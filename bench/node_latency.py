@@ -58,6 +58,19 @@ def read_scenario(path):
     return margin, configs, cad
 
 
+def read_sensor(path):
+    """The scenario's depth sensor: (origin, points (N, 3)) in the world frame."""
+    import numpy as np
+    with open(path) as f:
+        for line in f:
+            if line.startswith("sensor "):
+                origin = np.array([float(v) for v in line.split()[1:4]])
+                count = int(next(f).split()[1])
+                points = np.loadtxt(f, max_rows=count)
+                return origin, points
+    raise SystemExit(f"{path}: no sensor in the scenario")
+
+
 def rpy(q):
     """Roll, pitch, yaw of a unit quaternion (w, x, y, z) with R = Rz(yaw) Ry(pitch) Rx(roll)."""
     qw, qx, qy, qz = q
@@ -160,8 +173,11 @@ class Answers(Listener):
                 continue
             key = (sample.header.stamp.sec, sample.header.stamp.nanosec)
             with self.lock:
-                self.arrived[key] = now
-                self.latency[key] = sample.latency
+                # The answer to a joint state is the first with its stamp; a new map later publishes the
+                # distances again under the same stamp (map_revision tells them apart).
+                if key not in self.arrived:
+                    self.arrived[key] = now
+                    self.latency[key] = sample.latency
 
 
 def drive(dds, prefix, names, steps, rate, seconds, answer_topic):
@@ -180,7 +196,9 @@ def drive(dds, prefix, names, steps, rate, seconds, answer_topic):
         delay = deadline - time.perf_counter()
         if delay > 0:
             time.sleep(delay)
-        stamp = w.Time(sec=k // 1000 + 1, nanosec=(k % 1000) * 1000 + 1)
+        # Wall-clock stamps (unique at these rates): the node places a cloud with the joint state of its stamp.
+        now = time.time_ns()
+        stamp = w.Time(sec=now // 10**9, nanosec=now % 10**9)
         message = w.JointState(header=w.Header(stamp=stamp, frame_id="base"), name=names,
                                position=steps[k % len(steps)])
         sent[(stamp.sec, stamp.nanosec)] = time.perf_counter()
@@ -214,6 +232,48 @@ def node_counters(diagnostics, total_sent):
     return values(next(d for d in reports if done(d)))
 
 
+def cloud_publisher(args):
+    """Publishes the scenario's depth cloud (640x480 points, float32 x, y, z, in the frame 'sensor' at the
+    sensor origin) at --clouds Hz: serialised once, its stamp patched in place, written as bytes (Python
+    could not serialise 4 MB ten times a second)."""
+    import struct
+
+    import numpy as np
+
+    import cloud_reference as cr
+    from cyclonedds._clayer import ddspy_write
+
+    origin, points = read_sensor(args.scenario)
+    dds = w.Dds()
+    tf_static = w.writer(dds, w.topic_name("/tf_static"), w.TFMessage, depth=10, transient_local=True)
+    tf_static.write(cr.tf_message([("world", "sensor", w.Time(sec=0, nanosec=0), tuple(origin),
+                                    (0.0, 0.0, 0.0, 1.0))]))
+    writer = w.writer(dds, w.topic_name("/bench/cloud"), w.PointCloud2, depth=2)
+    cloud = cr.pointcloud2((points - origin).astype(np.float32), header=w.Header(frame_id="sensor"),
+                           organized_shape=(480, 640))
+    data = bytearray(cloud.serialize(use_version_2=False))
+    data.extend(bytes(-len(data) % 4))
+    w.wait_matched(writer, 30)
+    print("ready", flush=True)
+    period = 1.0 / args.clouds
+    sent = 0
+    start = time.perf_counter()
+    while not select_ready(sys.stdin):
+        now = time.time_ns()
+        struct.pack_into("<iI", data, 4, now // 10**9, now % 10**9)  # header.stamp after encapsulation
+        ddspy_write(writer._ref, bytes(data))
+        sent += 1
+        delay = start + sent * period - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+    print(json.dumps({"sent": sent, "seconds": time.perf_counter() - start}), flush=True)
+
+
+def select_ready(stream):
+    import select
+    return bool(select.select([stream], [], [], 0)[0])
+
+
 def echo(args):
     """The baseline's peer: answers each joint state with a DistanceArray of as many cylinders."""
     dds = w.Dds()
@@ -244,11 +304,17 @@ def main():
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--odt", default=str(REPO / "target/release/odt"))
     ap.add_argument("--out", default=str(REPO / "target/bench"))
+    ap.add_argument("--clouds", type=float, default=0.0,
+                    help="stream the scenario's depth cloud at this rate (Hz) and compare the latency at the "
+                         "first rate with and without it")
+    ap.add_argument("--cloud-publisher", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cylinders", type=int, default=8, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.echo:
         return echo(args)
+    if args.cloud_publisher:
+        return cloud_publisher(args)
     if not args.scenario:
         ap.error("--scenario is needed")
     out = pathlib.Path(args.out).resolve()
@@ -259,7 +325,9 @@ def main():
     params = out / "node_latency.yaml"
     params.write_text(f"/**:\n  ros__parameters:\n    robot:\n      urdf: {urdf}\n      description: {description}\n"
                       f"    map:\n      resolution: {args.resolution}\n      file: {map_file}\n"
-                      f"    distance:\n      max_distance: {margin}\n")
+                      f"    distance:\n      max_distance: {margin}\n"
+                      + ("    clouds:\n      topics: [/bench/cloud]\n      reliable: true\n      wait: 0.5\n"
+                         if args.clouds else ""))
     names = [f"c{i}_{j}" for i in range(len(configs[0])) for j in JOINTS]
     steps = trajectory(configs)
     dds = w.Dds()
@@ -272,9 +340,14 @@ def main():
     try:
         if peer.stdout.readline().strip() != "ready":
             raise SystemExit("the echo process did not start")
-        diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=100)
         before = {"joint_states_skipped": 0, "joint_states_lost": 0, "joint_states_dropped": 0}
         total_sent = 0
+        diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=100)
+        if args.clouds:
+            results["clouds"] = with_and_without_clouds(args, dds, names, steps, diagnostics)
+            (out / "node_latency_clouds.json").write_text(json.dumps(results, indent=1))
+            print(cloud_table(results))
+            return
         for rate in [float(r) for r in args.rates.split(",")]:
             odt_sent, odt_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances")
             total_sent += len(odt_sent)
@@ -300,6 +373,82 @@ def main():
     slow = [e["odt"] for rate, e in results["rates"].items() if float(rate) <= 100]
     if any(o["answered"] != o["sent"] for o in slow):
         sys.exit("not every joint state was answered at 100 Hz")
+
+
+def with_and_without_clouds(args, dds, names, steps, diagnostics):
+    """Joint states at the first rate, first without clouds, then while the cloud streams."""
+    rate = float(args.rates.split(",")[0])
+    without_sent, without_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances")
+    # The sensor's driver would run elsewhere; here it shares the two cores, so it yields to the node
+    # (nice 10, as the node's own sensing thread).
+    publisher = subprocess.Popen(["nice", "-n", "10", sys.executable, __file__, "--cloud-publisher",
+                                  "--scenario", args.scenario, "--clouds", str(args.clouds)],
+                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    if publisher.stdout.readline().strip() != "ready":
+        raise SystemExit("the cloud publisher did not start")
+    samples = []
+    stop = threading.Event()
+
+    def sample_diagnostics():
+        while not stop.is_set():
+            for d in diagnostics.take(N=100):
+                if not isinstance(d, w.InvalidSample):
+                    samples.append({kv.key: kv.value for kv in d.status[0].values})
+            time.sleep(0.2)
+
+    sampler = threading.Thread(target=sample_diagnostics)
+    sampler.start()
+    time.sleep(2.0)  # the first clouds integrated: the map is at its working size
+    before = dict(samples[-1]) if samples else {}
+    first = len(samples)
+    with_sent, with_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances")
+    after = dict(samples[-1])
+    stop.set()
+    sampler.join()
+    publisher.stdin.close()
+    published = json.loads(publisher.stdout.readline())
+    publisher.wait(30)
+    during = samples[first:]
+    integration = [float(s["last_cloud_integration_s"]) for s in during if s.get("clouds_integrated", "0") != "0"]
+    to_distance = [float(s["last_cloud_to_distance_s"]) for s in during if s.get("last_cloud_to_distance_s", "never") != "never"]
+    integrated = int(after["clouds_integrated"]) - int(before.get("clouds_integrated", 0))
+    without = summary(without_sent, without_answers)
+    with_clouds = summary(with_sent, with_answers)
+    return {
+        "rate": rate, "cloud_rate_published": published["sent"] / published["seconds"],
+        "without": without, "with": with_clouds,
+        "ratio_p50": with_clouds["node_latency_p50_ms"] / without["node_latency_p50_ms"],
+        "ratio_p99": with_clouds["node_latency_p99_ms"] / without["node_latency_p99_ms"],
+        "clouds_integrated_per_s": integrated / (args.seconds + 1.0),
+        "clouds_skipped": int(after["clouds_skipped"]), "clouds_dropped": int(after["clouds_dropped"]),
+        "clouds_without_transform": int(after["clouds_without_transform"]),
+        "clouds_without_joint_state": int(after["clouds_without_joint_state"]),
+        "integration_p50_ms": 1e3 * percentile(integration, 0.5),
+        "integration_max_ms": 1e3 * max(integration, default=math.nan),
+        "cloud_to_distance_p50_ms": 1e3 * percentile(to_distance, 0.5),
+        "cloud_to_distance_max_ms": 1e3 * max(to_distance, default=math.nan),
+        "points_per_cloud": int(after["last_cloud_points"]),
+        "joint_states_skipped": int(after["joint_states_skipped"]) - int(before.get("joint_states_skipped", 0)),
+        "joint_states_lost": int(after["joint_states_lost"]) - int(before.get("joint_states_lost", 0)),
+    }
+
+
+def cloud_table(results):
+    c = results["clouds"]
+    w_, o = c["with"], c["without"]
+    return "\n".join([
+        "| resolution | joint states | node latency p50 / p99 without clouds | with clouds | ratio p50 / p99 | "
+        "answered with clouds (skipped, lost) | clouds published / integrated per s | integration p50 / max | "
+        "cloud -> distance p50 / max |",
+        "|---|---|---|---|---|---|---|---|---|",
+        f"| {results['resolution']} m | {c['rate']:.0f} Hz | {o['node_latency_p50_ms']:.3f} / "
+        f"{o['node_latency_p99_ms']:.3f} ms | {w_['node_latency_p50_ms']:.3f} / {w_['node_latency_p99_ms']:.3f} ms | "
+        f"{c['ratio_p50']:.2f} / {c['ratio_p99']:.2f} | {w_['answered']}/{w_['sent']} "
+        f"({c['joint_states_skipped']}, {c['joint_states_lost']}) | "
+        f"{c['cloud_rate_published']:.1f} / {c['clouds_integrated_per_s']:.1f} | "
+        f"{c['integration_p50_ms']:.0f} / {c['integration_max_ms']:.0f} ms | "
+        f"{c['cloud_to_distance_p50_ms']:.0f} / {c['cloud_to_distance_max_ms']:.0f} ms |",
+    ])
 
 
 def tables(results):

@@ -592,6 +592,7 @@ pub fn run(
                     if let Some((stamp, since)) = last_used {
                         outputs.publish(&mut tracker, stamp, since, &mut log);
                     }
+                    tracker.last_cloud_to_distance = Some(update.cloud_arrived.elapsed().as_secs_f64());
                 }
                 warning = sensing_warnings.recv().fuse() => {
                     if let Ok((kind, text)) = warning {
@@ -846,6 +847,10 @@ fn diagnostic_status(
         ("distances_in_last_period", latencies.len().to_string()),
         ("max_latency_in_last_period_s", seconds(max_latency)),
         ("cylinders_without_pose", without_pose.to_string()),
+        (
+            "last_cloud_to_distance_s",
+            seconds(tracker.last_cloud_to_distance),
+        ),
     ]
     .into_iter()
     .chain(clouds.into_iter().flat_map(|c| {

@@ -22,6 +22,9 @@ use super::tf::TfBuffer;
 use super::timed::Missing;
 use super::tracker::JointHistory;
 
+/// The sensing thread's nice value (the distances' thread keeps the default, 0).
+const NICE: i32 = 10;
+
 /// What the node loop tells the sensing thread.
 pub enum Command {
     /// Forget every cell; later updates carry this generation.
@@ -108,6 +111,14 @@ impl Sensing {
 
     /// Runs until the loop's end of the command channel closes.
     pub fn run(mut self, endpoints: Endpoints) {
+        // Integrating a cloud takes this thread's core for a hundred milliseconds: when the
+        // distances' thread wants a core too, it comes first.
+        if let Err(e) = rustix::process::setpriority_process(Some(rustix::thread::gettid()), NICE) {
+            self.warn(
+                "nice",
+                format!("clouds: could not lower the sensing thread's priority: {e}"),
+            );
+        }
         let Endpoints {
             clouds,
             tf,

@@ -131,6 +131,8 @@ pub struct Tracker {
     pub counters: Counters,
     /// When the last joint state was used.
     pub last_joint_state: Option<Instant>,
+    /// From the arrival of the last integrated cloud to the distances on the map that holds it, s.
+    pub last_cloud_to_distance: Option<f64>,
     /// The last sequence number seen from each publisher of joint states.
     sequences: HashMap<Vec<u8>, i64>,
 }
@@ -158,6 +160,7 @@ impl Tracker {
             map: None,
             counters: Counters::default(),
             last_joint_state: None,
+            last_cloud_to_distance: None,
             sequences: HashMap::new(),
         };
         tracker.replace_map(Arc::new(map));
