@@ -58,6 +58,15 @@ def read_scenario(path):
     return margin, configs, cad
 
 
+def sensor_range(path):
+    """The scenario's sensor max range, m (as the map benchmark and the OctoMap peer insert with it)."""
+    with open(path) as f:
+        for line in f:
+            if line.startswith("sensor "):
+                return float(line.split()[4])
+    raise SystemExit(f"{path}: no sensor in the scenario")
+
+
 def read_sensor(path):
     """The scenario's depth sensor: (origin, points (N, 3)) in the world frame."""
     import numpy as np
@@ -327,7 +336,7 @@ def main():
                       f"    map:\n      resolution: {args.resolution}\n      file: {map_file}\n"
                       f"    distance:\n      max_distance: {margin}\n"
                       + ("    clouds:\n      topics: [/bench/cloud]\n      reliable: true\n      wait: 0.5\n"
-                         if args.clouds else ""))
+                         f"      max_range: {sensor_range(args.scenario)}\n" if args.clouds else ""))
     names = [f"c{i}_{j}" for i in range(len(configs[0])) for j in JOINTS]
     steps = trajectory(configs)
     dds = w.Dds()

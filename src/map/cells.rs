@@ -65,12 +65,29 @@ fn to_morton_order(mask: &BrickMask) -> BrickMask {
 }
 
 /// `N` layers of cell bits over the same bricks, hashed by brick.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub(crate) struct BrickMap<const N: usize> {
     index: FxHashMap<u64, u32>,
     bricks: Vec<(u64, [BrickMask; N])>,
     /// The brick of the last insertion: consecutive cells of a ray mostly share one.
     last: Option<(u64, u32)>,
+}
+
+// By hand for clone_from: a copy into an existing map reuses its memory.
+impl<const N: usize> Clone for BrickMap<N> {
+    fn clone(&self) -> Self {
+        Self {
+            index: self.index.clone(),
+            bricks: self.bricks.clone(),
+            last: self.last,
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.index.clone_from(&source.index);
+        self.bricks.clone_from(&source.bricks);
+        self.last = source.last;
+    }
 }
 
 impl<const N: usize> BrickMap<N> {

@@ -142,7 +142,7 @@ pub struct MapStats {
 }
 
 /// The occupancy map.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct OccupancyMap {
     grid: Grid,
     model: OccupancyModel,
@@ -152,6 +152,30 @@ pub struct OccupancyMap {
     protect_static: bool,
     /// Threads an insertion may use (the node leaves cores to the distances).
     insert_threads: usize,
+}
+
+// By hand for clone_from: the node copies its map after every cloud into the memory of the copy
+// before last, without allocating (or freeing) tens of megabytes each time.
+impl Clone for OccupancyMap {
+    fn clone(&self) -> Self {
+        Self {
+            grid: self.grid,
+            model: self.model,
+            tree: self.tree.clone(),
+            static_cells: self.static_cells.clone(),
+            protect_static: self.protect_static,
+            insert_threads: self.insert_threads,
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.grid = source.grid;
+        self.model = source.model;
+        self.tree.clone_from(&source.tree);
+        self.static_cells.clone_from(&source.static_cells);
+        self.protect_static = source.protect_static;
+        self.insert_threads = source.insert_threads;
+    }
 }
 
 impl OccupancyMap {

@@ -116,8 +116,19 @@ struct Block([Node; 8]);
 
 /// The node slots, eight to a block; slot `s` is entry `s % 8` of block `s / 8`. The root is
 /// slot 0, alone in block 0, so that every block of children starts a cache line.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 struct Arena(Vec<Block>);
+
+// By hand for clone_from: a copy into an existing arena reuses its memory.
+impl Clone for Arena {
+    fn clone(&self) -> Self {
+        Self(self.0.clone())
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.0.clone_from(&source.0);
+    }
+}
 
 impl std::ops::Index<usize> for Arena {
     type Output = Node;
@@ -145,10 +156,24 @@ impl Arena {
 }
 
 /// The octree itself; the map wraps it with its grid and occupancy model.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Octree {
     nodes: Arena,
     free_blocks: Vec<u32>,
+}
+
+impl Clone for Octree {
+    fn clone(&self) -> Self {
+        Self {
+            nodes: self.nodes.clone(),
+            free_blocks: self.free_blocks.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.nodes.clone_from(&source.nodes);
+        self.free_blocks.clone_from(&source.free_blocks);
+    }
 }
 
 impl Default for Octree {

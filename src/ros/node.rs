@@ -299,6 +299,8 @@ enum Since {
 /// The node's end of the sensing thread.
 struct SensingLink {
     commands: smol::channel::Sender<Command>,
+    /// The maps replaced, back to the sensing thread: it reuses or frees them, off this loop.
+    recycle: smol::channel::Sender<Arc<OccupancyMap>>,
     joints: Arc<Mutex<JointHistory>>,
     stats: Arc<Mutex<CloudStats>>,
     thread: std::thread::JoinHandle<()>,
@@ -358,6 +360,7 @@ fn start_sensing(
         .map_err(|e| NodeError::Tracker(e.into()))?;
     map.set_insert_threads(config.clouds.threads);
     let (commands, command_receiver) = smol::channel::unbounded();
+    let (recycle, recycled) = smol::channel::bounded(4);
     let joints = Arc::new(Mutex::new(JointHistory::default()));
     let stats = Arc::new(Mutex::new(CloudStats::default()));
     let sensing = Sensing {
@@ -369,6 +372,7 @@ fn start_sensing(
         joints: joints.clone(),
         stats: stats.clone(),
         updates,
+        recycled,
         commands: command_receiver,
         warnings,
     };
@@ -384,6 +388,7 @@ fn start_sensing(
         .map_err(|e| NodeError::Dds(format!("starting the sensing thread: {e}")))?;
     Ok(Some(SensingLink {
         commands,
+        recycle,
         joints,
         stats,
         thread,
@@ -586,7 +591,10 @@ pub fn run(
                     if update.generation != generation {
                         continue;
                     }
-                    tracker.replace_map(update.map);
+                    let replaced = tracker.replace_map(update.map);
+                    if let (Some(link), Some(old)) = (&sensing, replaced) {
+                        let _ = link.recycle.try_send(old);
+                    }
                     // A robot that stands still sees what arrived: the distances at the last
                     // positions, on the new map.
                     if let Some((stamp, since)) = last_used {

@@ -79,6 +79,8 @@ pub struct Sensing {
     pub joints: Arc<Mutex<JointHistory>>,
     pub stats: Arc<Mutex<CloudStats>>,
     pub updates: smol::channel::Sender<MapUpdate>,
+    /// Maps the loop no longer shows, back for their memory (and to be freed here, not there).
+    pub recycled: smol::channel::Receiver<Arc<OccupancyMap>>,
     pub commands: smol::channel::Receiver<Command>,
     /// Warnings for the node's log (the loop tells them, throttled).
     pub warnings: smol::channel::Sender<(&'static str, String)>,
@@ -197,7 +199,7 @@ impl Sensing {
                             Outcome::Integrated => {
                                 voxels_due = true;
                                 let update = MapUpdate {
-                                    map: Arc::new(self.map.clone()),
+                                    map: Arc::new(self.snapshot()),
                                     generation,
                                     cloud_arrived: waiting.arrived,
                                 };
@@ -224,6 +226,24 @@ impl Sensing {
                 }
             }
         });
+    }
+
+    /// A copy of the map, made in the memory of a map the loop gave back where there is one.
+    fn snapshot(&self) -> OccupancyMap {
+        let mut spare = None;
+        while let Ok(old) = self.recycled.try_recv() {
+            // Still shared (a save in flight): dropped when that ends; else reused once.
+            if let Ok(map) = Arc::try_unwrap(old) {
+                spare = Some(map);
+            }
+        }
+        match spare {
+            Some(mut copy) => {
+                copy.clone_from(&self.map);
+                copy
+            }
+            None => self.map.clone(),
+        }
     }
 
     fn add_transforms(&self, buffer: &mut TfBuffer, message: &TFMessage, is_static: bool) {

@@ -180,10 +180,12 @@ impl Tracker {
         self.map.as_ref()
     }
 
-    /// Makes `map` the current one, a new revision.
-    pub fn replace_map(&mut self, map: Arc<OccupancyMap>) {
+    /// Makes `map` the current one, a new revision; returns the one it replaces.
+    pub fn replace_map(&mut self, map: Arc<OccupancyMap>) -> Option<Arc<OccupancyMap>> {
         let revision = self.map.as_ref().map_or(1, |m| m.revision + 1);
-        self.map = Some(MapSnapshot::new(map, revision));
+        self.map
+            .replace(MapSnapshot::new(map, revision))
+            .map(|old| old.map)
     }
 
     /// Forgets every cell (static ones too): NO_MAP until the map gets data again.
