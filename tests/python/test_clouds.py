@@ -308,3 +308,55 @@ def test_a_cloud_without_its_transform_waits_then_is_skipped(sensor, tmp_path):
     sensor.tf_static.write(cr.tf_message([("world", "camera", second, (0.0, 0.0, 0.0), IDENTITY)]))
     values = sensor.counters(lambda v: v.get("clouds_integrated") == "1")
     assert math.isfinite(float(values["last_cloud_integration_s"]))
+
+
+def voxel_grid(points, leaf):
+    """PCL's VoxelGrid: one point per leaf (floor(p / leaf)), the centroid of its points."""
+    finite = points[np.isfinite(points).all(axis=1)]
+    keys = np.floor(finite / leaf).astype(np.int64)
+    unique, inverse = np.unique(keys, axis=0, return_inverse=True)
+    sums = np.zeros((len(unique), 3))
+    np.add.at(sums, inverse.ravel(), finite)
+    counts = np.bincount(inverse.ravel(), minlength=len(unique))
+    return sums / counts[:, None]
+
+
+def test_crop_box_and_downsampling_as_configured(sensor, tmp_path, pcl_scan):
+    """clouds.crop_box and clouds.downsample: the node's map equals OctoMap's of the scan cropped and reduced to
+    leaf centroids here."""
+    box = (-0.4, -0.3, 0.5, 0.3, 0.4, 1.6)
+    sensor = sensor(write_params(tmp_path / "p.yaml", world_from_root=(50.0, 0.0, 0.0),
+                                 extra=f"      crop_box: [{', '.join(map(str, box))}]\n      downsample: 0.03\n"))
+    points = read_scan(pcl_scan).astype(np.float32).astype(np.float64)
+    stamp = now_stamp()
+    sensor.tf_static.write(cr.tf_message([("world", "camera", stamp, (0.0, 0.0, 0.0), IDENTITY)]))
+    sensor.publish(points, stamp, organized_shape=(480, 640))
+    mine = save(sensor.dds, tmp_path / "node.ot")
+    inside = np.all((points >= box[:3]) & (points <= box[3:]), axis=1)
+    kept = voxel_grid(points[inside], 0.03)
+    assert 100 < len(kept) < inside.sum()
+    theirs = tmp_path / "octomap.ot"
+    octomap_insert(0.05, kept.astype(np.float32).astype(np.float64), np.zeros(3)).write(str(theirs).encode())
+    assert mine.read_bytes() == theirs.read_bytes()
+
+
+def test_static_cad_cells_are_not_cleared_by_rays(sensor, tmp_path):
+    """With map.static_cad (the default), rays from inside the shipped cell to points beyond its walls pass
+    through the walls' CAD cells and leave every one of them occupied."""
+    cell = SHIPPED_URDF.parents[2] / "scenes" / "cell.obj"
+    params = write_params(tmp_path / "p.yaml")
+    params.write_text(params.read_text().replace(
+        "    map:\n", f"    map:\n      cad:\n        models: [cell]\n        cell:\n          file: {cell}\n"))
+    sensor = sensor(params)
+    before = occupied_set(save(sensor.dds, tmp_path / "before.bt"))
+    assert len(before) > 1000
+    sensor_at = (0.0, 0.0, 1.5)
+    sensor.tf_static.write(cr.tf_message([("world", "camera", now_stamp(), sensor_at, IDENTITY)]))
+    # Points on a sphere of 4 m around the sensor: outside the cell, every ray crosses a wall.
+    theta, phi = np.meshgrid(np.linspace(0.1, np.pi - 0.1, 60), np.linspace(0, 2 * np.pi, 120))
+    directions = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=-1)
+    # Three clouds: three misses would clear a cell that is not static.
+    for _ in range(3):
+        sensor.publish(4.0 * directions.reshape(-1, 3), now_stamp())
+    after = occupied_set(save(sensor.dds, tmp_path / "after.bt"))
+    assert before <= after and len(after) > len(before)
