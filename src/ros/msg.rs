@@ -368,6 +368,11 @@ impl Time {
         i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
     }
 
+    /// The wall clock now.
+    pub fn now() -> Self {
+        Self::from_nanos(wall_nanos())
+    }
+
     pub fn from_nanos(nanos: i64) -> Self {
         Time {
             sec: i32::try_from(nanos.div_euclid(1_000_000_000)).unwrap_or(i32::MAX),

@@ -151,26 +151,21 @@ impl RosArgs {
         Ok(parsed)
     }
 
-    fn add_remap<'a>(&mut self, rule: &'a str) -> Result<(), RosArgsError> {
+    fn add_remap(&mut self, rule: &str) -> Result<(), RosArgsError> {
         let (from, to) = rule
             .split_once(":=")
             .ok_or_else(|| RosArgsError::BadRemap(rule.into()))?;
         // `rostopic://` and `rosservice://` say what kind of name a rule is for; ODT's names
         // are distinct across kinds, so the rule applies to the name either way.
-        let without_scheme = |name: &'a str| -> &'a str {
-            ["rostopic://", "rosservice://"]
-                .iter()
-                .find_map(|scheme| name.strip_prefix(scheme))
-                .unwrap_or(name)
+        // `NODE:NAME`; the colon of a `rostopic://` scheme is followed by `//`, a node's by a name.
+        let (node, from) = match from.split_once(':') {
+            Some((node, name)) if !name.starts_with("//") => (Some(node.to_string()), name),
+            _ => (None, from),
         };
-        let (node, from) = match without_scheme(from) {
-            // `NODE:NAME` (a scheme, if any, follows the node's name).
-            unprefixed if unprefixed == from => match from.split_once(':') {
-                Some((node, name)) => (Some(node.to_string()), without_scheme(name)),
-                None => (None, from),
-            },
-            name => (None, name),
-        };
+        let from = ["rostopic://", "rosservice://"]
+            .iter()
+            .find_map(|scheme| from.strip_prefix(scheme))
+            .unwrap_or(from);
         if from.is_empty() || to.is_empty() {
             return Err(RosArgsError::BadRemap(rule.into()));
         }

@@ -232,8 +232,17 @@ fn publisher<M: RosMessage>(
         .map_err(dds_error(name))
 }
 
-fn now_stamp() -> Time {
-    Time::from_nanos(wall_nanos())
+fn subscription<M: RosMessage + 'static>(
+    node: &mut ros2_client::dds::Node,
+    names: &NodeNames,
+    name: &str,
+    qos: QosProfile,
+) -> Result<ros2_client::dds::Subscription<M>, NodeError> {
+    let topic = node
+        .create_topic(&resolved(names, name)?, type_name::<M>(), &qos)
+        .map_err(dds_error(name))?;
+    node.create_subscription::<M>(&topic, Some(qos))
+        .map_err(dds_error(name))
 }
 
 /// The distances and their markers, published together: after a joint state, and after a map
@@ -327,26 +336,14 @@ fn start_sensing(
     };
     let mut clouds = Vec::new();
     for topic in &config.clouds.topics {
-        let name = resolved(names, topic)?;
-        let dds_topic = node
-            .create_topic(&name, type_name::<PointCloud2>(), &cloud_qos)
-            .map_err(dds_error(topic))?;
-        let subscription = node
-            .create_subscription::<PointCloud2>(&dds_topic, Some(cloud_qos.clone()))
-            .map_err(dds_error(topic))?;
-        clouds.push((names.resolve(topic)?, subscription));
+        let cloud = subscription::<PointCloud2>(node, names, topic, cloud_qos.clone())?;
+        clouds.push((names.resolve(topic)?, cloud));
     }
-    let subscribe_tf = |node: &mut ros2_client::dds::Node, name: &str, qos: QosProfile| {
-        let topic = node
-            .create_topic(&resolved(names, name)?, type_name::<TFMessage>(), &qos)
-            .map_err(dds_error(name))?;
-        node.create_subscription::<TFMessage>(&topic, Some(qos))
-            .map_err(dds_error(name))
-    };
     // /tf best effort (it matches every publisher); /tf_static as tf2 latches it.
-    let tf = subscribe_tf(node, "/tf", qos(Reliability::BestEffort, 1000))?;
-    let tf_static = subscribe_tf(
+    let tf = subscription::<TFMessage>(node, names, "/tf", qos(Reliability::BestEffort, 1000))?;
+    let tf_static = subscription::<TFMessage>(
         node,
+        names,
         "/tf_static",
         reliable(1000).durability(Durability::TransientLocal),
     )?;
@@ -432,17 +429,12 @@ pub fn run(
     }
 
     // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
-    let joint_qos = qos(Reliability::BestEffort, 100);
-    let joint_topic = node
-        .create_topic(
-            &resolved(names, "joint_states")?,
-            type_name::<JointState>(),
-            &joint_qos,
-        )
-        .map_err(dds_error("joint_states"))?;
-    let joint_states = node
-        .create_subscription::<JointState>(&joint_topic, Some(joint_qos))
-        .map_err(dds_error("joint_states"))?;
+    let joint_states = subscription::<JointState>(
+        &mut node,
+        names,
+        "joint_states",
+        qos(Reliability::BestEffort, 100),
+    )?;
     let mut outputs = Outputs {
         distances: publisher(&mut node, names, "distances", reliable(10))?,
         markers: publisher(&mut node, names, "distance_markers", reliable(1))?,
@@ -666,7 +658,7 @@ pub fn run(
                     dropped_at_last_report = tracker.counters.joint_states_dropped;
                     outputs.latencies.clear();
                     let array = DiagnosticArray {
-                        header: Header { stamp: now_stamp(), frame_id: String::new() },
+                        header: Header { stamp: Time::now(), frame_id: String::new() },
                         status: vec![status],
                     };
                     if let Err(e) = diagnostics.publish(array) {

@@ -350,7 +350,7 @@ fn voxel_cloud(map: &OccupancyMap, world_frame: &str) -> PointCloud2 {
     };
     PointCloud2 {
         header: Header {
-            stamp: Time::from_nanos(wall_nanos()),
+            stamp: Time::now(),
             frame_id: world_frame.into(),
         },
         height: 1,

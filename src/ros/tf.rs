@@ -246,10 +246,7 @@ mod tests {
     ) -> TransformStamped {
         TransformStamped {
             header: Header {
-                stamp: Time {
-                    sec: (ns / 1_000_000_000) as i32,
-                    nanosec: (ns % 1_000_000_000) as u32,
-                },
+                stamp: Time::from_nanos(ns),
                 frame_id: parent.into(),
             },
             child_frame_id: child.into(),
