@@ -118,3 +118,17 @@
       occupied_voxels_rate: 1.0
       # Threads that integrate a cloud, >= 1 (the other cores stay with the distances). Default 1.
       threads: 1
+    # Separation distances a verified motion must keep (`odt replay`, the demo's table): a cylinder's distance at or
+    # below its warning distance is a warning, at or below its stop distance a protective stop (the ISO/TS 15066
+    # speed and separation idea with fixed distances). 0 <= stop_distance <= warning_distance <= distance.max_distance.
+    safety:
+      # For every cylinder not listed below, m. Defaults 0.0 (only a collision violates them).
+      warning_distance: 0.2
+      stop_distance: 0.05
+      cylinders:
+        # Cylinders with thresholds of their own; each NAME has safety.cylinders.NAME.warning_distance and
+        # .stop_distance (defaults: the two above). Default [].
+        names: [flange]
+        flange:
+          warning_distance: 0.1
+          stop_distance: 0.02

@@ -8,6 +8,7 @@ pub mod map;
 pub mod mesh;
 pub mod pcd;
 mod random;
+pub mod replay;
 pub mod robot;
 pub mod ros;
 pub mod scenario;

@@ -26,6 +26,26 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The shipped arm in its cell: a trajectory played as joint states, the real node over
+    /// DDS, its distances as a live table (the ROS 2 topics are there for anyone who listens).
+    /// Without --params-file: the shipped files built into the binary.
+    Demo {
+        #[command(flatten)]
+        params: ParamsArgs,
+        /// The joint trajectory to play in a loop: a `time` column (s) and one per joint.
+        /// Default: the shipped one (needed with --params-file).
+        #[arg(long, value_name = "FILE.csv")]
+        trajectory: Option<PathBuf>,
+        /// Plain lines instead of the table (also when stdout is not a terminal).
+        #[arg(long)]
+        headless: bool,
+        /// Stop after this long, s (default: at Ctrl-C).
+        #[arg(long, value_name = "S")]
+        duration: Option<f64>,
+        /// Joint states per second.
+        #[arg(long, value_name = "HZ", default_value_t = 50.0)]
+        rate: f64,
+    },
     /// The ROS 2 node: joint states in, per-cylinder distances out (`--ros-args ...` as rclcpp
     /// nodes take them: -r __ns:=/NS, -r __node:=NAME, -r FROM:=TO, -p NAME:=VALUE,
     /// --params-file FILE, --log-level LEVEL). DDS domain from ROS_DOMAIN_ID; ROS_LOCALHOST_ONLY=1
@@ -64,6 +84,38 @@ enum Command {
         /// NaN as null) instead of a table.
         #[arg(long)]
         json: bool,
+    },
+    /// Verify a recorded motion: a rosbag2 recording (MCAP storage) or a CSV joint trajectory
+    /// through the node's logic; the distances as CSV, a summary against the safety.*
+    /// thresholds, a plot. Exit status 0: no threshold violated; 2: one was; 1: an error.
+    Replay {
+        #[command(flatten)]
+        params: ParamsArgs,
+        /// A rosbag2 recording in MCAP storage: its directory (metadata.yaml) or one .mcap file.
+        /// sensor_msgs/JointState on --topic; the PointCloud2 of clouds.topics with /tf and
+        /// /tf_static where recorded.
+        #[arg(
+            long,
+            value_name = "DIR",
+            required_unless_present = "csv",
+            conflicts_with = "csv"
+        )]
+        bag: Option<PathBuf>,
+        /// A CSV joint trajectory: a `time` column (s) and one column per joint (rad or m).
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
+        /// The joint states' topic in the recording.
+        #[arg(long, default_value = "/joint_states")]
+        topic: String,
+        /// The distances: a `time` column (s) and one column per cylinder (m), description order.
+        #[arg(long, value_name = "FILE")]
+        out_csv: PathBuf,
+        /// Each cylinder's minimum distance (when, which voxel) and threshold violations, as JSON.
+        #[arg(long, value_name = "FILE")]
+        summary_json: Option<PathBuf>,
+        /// Distance over time per cylinder with the thresholds, as SVG.
+        #[arg(long, value_name = "FILE.svg")]
+        plot: Option<PathBuf>,
     },
     /// Time the distance engine (search and the paper's bounding_box method) on a peer scenario
     /// file, its map built from the CAD samples as the peer builds it.
@@ -296,6 +348,10 @@ fn main() -> ExitCode {
         .and_then(|ros_args| run(Cli::parse_from(args).command, ros_args));
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(error) if error.is::<cli::replay::ThresholdsViolated>() => {
+            eprintln!("odt: {error}");
+            ExitCode::from(2)
+        }
         // A reader that stopped early (`odt ... | head`) is not an error of ours.
         Err(error)
             if error
@@ -337,6 +393,21 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
     }
     match command {
         Command::Run { params } => cli::node::run(&params, &ros_args.unwrap_or_default()),
+        Command::Demo {
+            params,
+            trajectory,
+            headless,
+            duration,
+            rate,
+        } => cli::demo::demo(
+            &params,
+            &cli::demo::DemoRequest {
+                headless,
+                duration,
+                rate,
+                trajectory,
+            },
+        ),
         Command::Cdr {
             type_name,
             input,
@@ -379,6 +450,27 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
                 reps,
                 steps,
                 json: &json,
+            },
+        ),
+        Command::Replay {
+            params,
+            bag,
+            csv,
+            topic,
+            out_csv,
+            summary_json,
+            plot,
+        } => cli::replay::replay(
+            &params.load()?,
+            &cli::replay::ReplayRequest {
+                recording: match (bag, csv) {
+                    (Some(path), _) => cli::replay::Recording::Bag { path, topic },
+                    (None, Some(path)) => cli::replay::Recording::Csv(path),
+                    (None, None) => anyhow::bail!("give --bag DIR or --csv FILE"),
+                },
+                out_csv: &out_csv,
+                summary_json: summary_json.as_deref(),
+                plot: plot.as_deref(),
             },
         ),
         Command::Map(MapCommand::Build { params, out }) => cli::map::build(&params.load()?, &out),

@@ -1,8 +1,10 @@
 //! Subcommands of the `odt` binary that have grown beyond a function in `main.rs`.
 
+pub mod demo;
 pub mod distance;
 pub mod map;
 pub mod node;
+pub mod replay;
 
 use anyhow::{Context, Result};
 use odt::robot::{JointPositions, RobotModel};

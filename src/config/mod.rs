@@ -54,7 +54,14 @@ pub const KNOWN_PARAMETERS: &[&str] = &[
     "clouds.max_stamp_offset",
     "clouds.occupied_voxels_rate",
     "clouds.threads",
+    "safety.warning_distance",
+    "safety.stop_distance",
+    "safety.cylinders.names",
 ];
+
+/// The parameters of each cylinder NAME listed in `safety.cylinders.names`, as
+/// `safety.cylinders.NAME.<suffix>`.
+pub const CYLINDER_SAFETY_PARAMETERS: &[&str] = &["warning_distance", "stop_distance"];
 
 /// The parameters of each CAD model NAME listed in `map.cad.models`, as `map.cad.NAME.<suffix>`.
 pub const CAD_MODEL_PARAMETERS: &[&str] = &[
@@ -104,6 +111,56 @@ pub struct Config {
     pub distance: DistanceQuery,
     pub node: NodeConfig,
     pub clouds: CloudConfig,
+    pub safety: SafetyConfig,
+}
+
+/// The separation distances a verified motion must keep (ISO/TS 15066 speed and separation
+/// monitoring): a distance at or below a threshold violates it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Thresholds {
+    /// m; at or below: a warning.
+    pub warning: f64,
+    /// m, at most `warning`; at or below: a protective stop.
+    pub stop: f64,
+}
+
+/// The thresholds of every cylinder: one pair for all, and the cylinders that have their own.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SafetyConfig {
+    pub default: Thresholds,
+    /// By cylinder name, in the order of `safety.cylinders.names`.
+    pub cylinders: Vec<(String, Thresholds)>,
+}
+
+impl SafetyConfig {
+    /// Every cylinder with thresholds of its own is one of `cylinders` (a typo would leave the
+    /// cylinder at the default thresholds unnoticed).
+    pub fn check_cylinders<'a>(
+        &self,
+        cylinders: impl Iterator<Item = &'a str> + Clone,
+    ) -> Result<(), ConfigError> {
+        for (name, _) in &self.cylinders {
+            if !cylinders.clone().any(|c| c == name) {
+                return Err(ConfigError::Value {
+                    name: "safety.cylinders.names".into(),
+                    origin: ParamOrigin::CommandLine,
+                    message: format!(
+                        "'{name}' is not a cylinder of the robot (its cylinders: {})",
+                        cylinders.clone().collect::<Vec<_>>().join(", ")
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The thresholds of the cylinder called `name`.
+    pub fn thresholds(&self, name: &str) -> Thresholds {
+        self.cylinders
+            .iter()
+            .find(|(n, _)| n == name)
+            .map_or(self.default, |(_, t)| *t)
+    }
 }
 
 /// Live depth clouds into the node's map.
@@ -188,10 +245,16 @@ impl Config {
         let distance = distance_query(&mut p)?;
         let node = node_config(&mut p)?;
         let clouds = cloud_config(&mut p)?;
+        let safety = safety_config(&mut p, distance.max_distance)?;
         let mut known: Vec<String> = KNOWN_PARAMETERS.iter().map(|s| s.to_string()).collect();
         for model in &map.cad_models {
             for suffix in CAD_MODEL_PARAMETERS {
                 known.push(format!("map.cad.{}.{suffix}", model.name));
+            }
+        }
+        for (name, _) in &safety.cylinders {
+            for suffix in CYLINDER_SAFETY_PARAMETERS {
+                known.push(format!("safety.cylinders.{name}.{suffix}"));
             }
         }
         let known: Vec<&str> = known.iter().map(String::as_str).collect();
@@ -209,8 +272,63 @@ impl Config {
             distance,
             node,
             clouds,
+            safety,
         })
     }
+}
+
+/// `PREFIX.warning_distance` and `PREFIX.stop_distance`: 0 <= stop <= warning <= the margin (a
+/// distance beyond the margin is not computed, so a threshold there could not be checked).
+fn thresholds(
+    p: &mut ParamReader,
+    prefix: &str,
+    default: Thresholds,
+    max_distance: f64,
+) -> Result<Thresholds, ConfigError> {
+    let warning_name = format!("{prefix}.warning_distance");
+    let stop_name = format!("{prefix}.stop_distance");
+    let warning_origin = p.origin(&warning_name);
+    let stop_origin = p.origin(&stop_name);
+    let warning = p.double_at_least(&warning_name, default.warning, 0.0)?;
+    let stop = p.double_at_least(&stop_name, default.stop, 0.0)?;
+    if warning > max_distance {
+        return Err(ConfigError::Value {
+            name: warning_name,
+            origin: warning_origin,
+            message: format!(
+                "{warning} m is beyond distance.max_distance ({max_distance} m): distances \
+                 beyond the margin are not computed, so the threshold could not be checked"
+            ),
+        });
+    }
+    if stop > warning {
+        return Err(ConfigError::Value {
+            name: stop_name,
+            origin: stop_origin,
+            message: format!("{stop} m is above {warning_name} ({warning} m)"),
+        });
+    }
+    Ok(Thresholds { warning, stop })
+}
+
+fn safety_config(p: &mut ParamReader, max_distance: f64) -> Result<SafetyConfig, ConfigError> {
+    let none = Thresholds {
+        warning: 0.0,
+        stop: 0.0,
+    };
+    let default = thresholds(p, "safety", none, max_distance)?;
+    let (names, _) = p.strings("safety.cylinders.names")?;
+    let mut cylinders = Vec::with_capacity(names.len());
+    for name in names {
+        let own = thresholds(
+            p,
+            &format!("safety.cylinders.{name}"),
+            default,
+            max_distance,
+        )?;
+        cylinders.push((name, own));
+    }
+    Ok(SafetyConfig { default, cylinders })
 }
 
 fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {

@@ -333,6 +333,13 @@ impl ParamReader {
         }
     }
 
+    /// Where a parameter not yet taken was set (the command line when it was not set at all).
+    pub fn origin(&self, name: &str) -> ParamOrigin {
+        self.values
+            .get(name)
+            .map_or(ParamOrigin::CommandLine, |(_, o)| o.clone())
+    }
+
     pub fn string(&mut self, name: &str, default: &str) -> Result<String, ConfigError> {
         match self.take(name) {
             None => Ok(default.to_string()),

@@ -8,6 +8,7 @@ mod error;
 mod kinematics;
 mod packages;
 mod self_filter;
+mod trajectory;
 mod urdf;
 
 use std::collections::HashMap;
@@ -25,6 +26,7 @@ pub use kinematics::{
 };
 pub use packages::PackageMap;
 pub use self_filter::SelfFilter;
+pub use trajectory::{JointTrajectory, TrajectoryError};
 pub use urdf::{CollisionElement, CollisionGeometry, PrimitiveShape, UrdfRobot};
 
 /// The robot part of ODT's configuration, validated.

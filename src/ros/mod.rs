@@ -7,6 +7,7 @@ pub mod cloud;
 pub mod msg;
 pub mod names;
 mod node;
+pub mod player;
 pub mod sensing;
 pub mod tf;
 mod timed;

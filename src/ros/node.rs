@@ -27,7 +27,7 @@ use super::msg::{
     Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
-use super::sensing::{CloudStats, Command, Endpoints, MapUpdate, Sensing};
+use super::sensing::{CloudIntegrator, CloudStats, Command, Endpoints, MapUpdate, Sensing};
 use super::tracker::JointHistory;
 use super::tracker::{Tracker, TrackerError};
 use crate::map::OccupancyMap;
@@ -45,6 +45,18 @@ pub struct DdsSettings {
 const MAX_DOMAIN_ID: u16 = 232;
 
 impl DdsSettings {
+    /// A ROS 2 context on its own DomainParticipant in the settings' domain and networks.
+    pub(super) fn context(&self) -> Result<Context, NodeError> {
+        let mut participant = DomainParticipantBuilder::new(self.domain_id);
+        if self.localhost_only {
+            participant = participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        let participant = participant
+            .build()
+            .map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
+        Context::from_domain_participant(participant).map_err(dds_error("context"))
+    }
+
     /// Reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE` through
     /// `var` (the caller owns the environment).
     pub fn from_environment(var: impl Fn(&str) -> Option<String>) -> Result<Self, NodeError> {
@@ -118,7 +130,7 @@ pub enum NodeError {
     Tracker(#[from] TrackerError),
 }
 
-fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
+pub(super) fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
     move |e| NodeError::Dds(format!("{what}: {e}"))
 }
 
@@ -191,7 +203,7 @@ impl Logger {
     }
 }
 
-fn qos(reliability: Reliability, depth: usize) -> QosProfile {
+pub(super) fn qos(reliability: Reliability, depth: usize) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(reliability)
         .durability(Durability::Volatile)
@@ -200,7 +212,7 @@ fn qos(reliability: Reliability, depth: usize) -> QosProfile {
 
 /// Reliable, and a publication that finds the window full fails at once: a subscriber that does
 /// not acknowledge must never hold up the node (ros2-client's default waits up to 100 ms).
-fn reliable(depth: usize) -> QosProfile {
+pub(super) fn reliable(depth: usize) -> QosProfile {
     qos(
         Reliability::Reliable {
             when_full: WhenFull::Fail,
@@ -219,7 +231,7 @@ fn resolved(names: &NodeNames, name: &str) -> Result<Name, NodeError> {
     Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
 }
 
-fn publisher<M: RosMessage>(
+pub(super) fn publisher<M: RosMessage>(
     node: &mut ros2_client::dds::Node,
     names: &NodeNames,
     name: &str,
@@ -232,7 +244,7 @@ fn publisher<M: RosMessage>(
         .map_err(dds_error(name))
 }
 
-fn subscription<M: RosMessage + 'static>(
+pub(super) fn subscription<M: RosMessage + 'static>(
     node: &mut ros2_client::dds::Node,
     names: &NodeNames,
     name: &str,
@@ -361,10 +373,7 @@ fn start_sensing(
     let joints = Arc::new(Mutex::new(JointHistory::default()));
     let stats = Arc::new(Mutex::new(CloudStats::default()));
     let sensing = Sensing {
-        config: config.clouds.clone(),
-        world_frame: config.robot.world_frame.clone(),
-        robot: tracker.robot().clone(),
-        self_filter_padding: config.map.self_filter_padding,
+        integrator: CloudIntegrator::new(config, tracker.robot().clone()),
         map,
         joints: joints.clone(),
         stats: stats.clone(),
@@ -401,14 +410,7 @@ pub fn run(
     let names = &settings.names;
     let (mut tracker, map_warnings) = Tracker::load(config)?;
 
-    let mut participant = DomainParticipantBuilder::new(settings.dds.domain_id);
-    if settings.dds.localhost_only {
-        participant = participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
-    }
-    let participant = participant
-        .build()
-        .map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
-    let context = Context::from_domain_participant(participant).map_err(dds_error("context"))?;
+    let context = settings.dds.context()?;
     let node_name = NodeName::new(&names.namespace, &names.node)
         .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
     let mut node = context

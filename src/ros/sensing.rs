@@ -12,9 +12,9 @@ use futures::FutureExt;
 use nalgebra::Point3;
 use ros2_client::dds::{Publisher, Subscription};
 
-use crate::config::CloudConfig;
+use crate::config::{CloudConfig, Config};
 use crate::map::OccupancyMap;
-use crate::robot::{RobotModel, SelfFilter};
+use crate::robot::{JointPositions, RobotModel, SelfFilter};
 
 use super::cloud;
 use super::msg::{wall_nanos, Header, PointCloud2, PointField, TFMessage, Time};
@@ -71,10 +71,7 @@ pub struct Endpoints {
 
 /// What the sensing thread needs besides its endpoints.
 pub struct Sensing {
-    pub config: CloudConfig,
-    pub world_frame: String,
-    pub robot: RobotModel,
-    pub self_filter_padding: f64,
+    pub integrator: CloudIntegrator,
     pub map: OccupancyMap,
     pub joints: Arc<Mutex<JointHistory>>,
     pub stats: Arc<Mutex<CloudStats>>,
@@ -132,8 +129,9 @@ impl Sensing {
         let mut pending: Option<Pending> = None;
         let mut last_voxels: Option<Instant> = None;
         let mut voxels_due = false;
-        let voxel_period = (self.config.occupied_voxels_rate > 0.0)
-            .then(|| Duration::from_secs_f64((1.0 / self.config.occupied_voxels_rate).min(1e6)));
+        let voxel_period = (self.integrator.config.occupied_voxels_rate > 0.0).then(|| {
+            Duration::from_secs_f64((1.0 / self.integrator.config.occupied_voxels_rate).min(1e6))
+        });
         smol::block_on(async {
             let mut cloud_stream = stream::select_all(clouds.iter().map(|(topic, sub)| {
                 sub.async_stream()
@@ -216,7 +214,7 @@ impl Sensing {
                 {
                     voxels_due = false;
                     last_voxels = Some(Instant::now());
-                    let message = voxel_cloud(&self.map, &self.world_frame);
+                    let message = voxel_cloud(&self.map, &self.integrator.world_frame);
                     if let Err(e) = occupied_voxels.publish(message) {
                         self.warn(
                             "occupied_voxels",
@@ -256,52 +254,172 @@ impl Sensing {
         }
     }
 
-    /// One cloud into the map, or why not (yet).
+    /// One cloud into the map, or why not (yet), counted and told.
     fn integrate(&mut self, waiting: &Pending, tf: &TfBuffer) -> Outcome {
         let started = Instant::now();
-        let cloud = &waiting.cloud;
-        let topic = &waiting.topic;
+        let waited_out = waiting.arrived.elapsed().as_secs_f64() > self.integrator.config.wait;
+        let joints = &self.joints;
+        let outcome = self.integrator.integrate(
+            &mut self.map,
+            &waiting.cloud,
+            &waiting.topic,
+            &CloudContext {
+                now_ns: wall_nanos(),
+                waited_out,
+                tf,
+                joints: &|stamp, tolerance| {
+                    joints
+                        .lock()
+                        .map_or(Err(Missing::Earlier), |h| h.at(stamp, tolerance))
+                },
+            },
+        );
+        match outcome {
+            Integration::Inserted { points } => {
+                let seconds = started.elapsed().as_secs_f64();
+                self.count(|s| {
+                    s.integrated += 1;
+                    s.last_integration = seconds;
+                    s.last_points = points;
+                });
+                Outcome::Integrated
+            }
+            Integration::Wait => Outcome::Wait,
+            Integration::Skipped(skip) => {
+                self.count(|s| match skip.reason {
+                    SkipReason::Dropped => s.dropped += 1,
+                    SkipReason::WithoutTransform => s.without_transform += 1,
+                    SkipReason::WithoutJointState => s.without_joint_state += 1,
+                });
+                self.warn(skip.kind, skip.message);
+                Outcome::Skipped
+            }
+        }
+    }
+}
+
+/// Why a cloud was not inserted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SkipReason {
+    /// Malformed, too large, stamped far from the clock, or refused by the map.
+    Dropped,
+    /// Its transform to the world frame is not known.
+    WithoutTransform,
+    /// The robot's joint positions at its stamp are not known (the self filter needs them).
+    WithoutJointState,
+}
+
+/// A cloud not inserted: why, the kind of warning (for throttling) and its text.
+#[derive(Clone, Debug)]
+pub struct Skipped {
+    pub reason: SkipReason,
+    pub kind: &'static str,
+    pub message: String,
+}
+
+/// What became of a cloud.
+#[derive(Clone, Debug)]
+pub enum Integration {
+    /// Inserted; this many points after the filters.
+    Inserted {
+        points: usize,
+    },
+    /// Not yet: its transform or joint state may still come.
+    Wait,
+    Skipped(Skipped),
+}
+
+/// The joint positions at a stamp (ns), within a tolerance (ns).
+pub type JointsAt<'a> = dyn Fn(i64, i64) -> Result<JointPositions, Missing> + 'a;
+
+/// What a cloud is integrated against: the clock, the transforms, the robot's motion.
+pub struct CloudContext<'a> {
+    /// The clock stamps are checked against (the wall clock live, the recording's in a replay).
+    pub now_ns: i64,
+    /// The cloud has waited `clouds.wait`: what is missing now will not come in time.
+    pub waited_out: bool,
+    pub tf: &'a TfBuffer,
+    pub joints: &'a JointsAt<'a>,
+}
+
+/// Puts a cloud into a map as the node does: in the world frame at the cloud's stamp, the robot
+/// at that stamp filtered out, cropped and downsampled, with ray clearing from the sensor origin;
+/// never with a guessed transform or pose. Shared by the sensing thread and the replay.
+#[derive(Clone, Debug)]
+pub struct CloudIntegrator {
+    pub config: CloudConfig,
+    pub world_frame: String,
+    pub robot: RobotModel,
+    pub self_filter_padding: f64,
+}
+
+impl CloudIntegrator {
+    /// The integrator of a configuration, for `robot` (loaded from it).
+    pub fn new(config: &Config, robot: RobotModel) -> Self {
+        Self {
+            config: config.clouds.clone(),
+            world_frame: config.robot.world_frame.clone(),
+            robot,
+            self_filter_padding: config.map.self_filter_padding,
+        }
+    }
+
+    pub fn integrate(
+        &self,
+        map: &mut OccupancyMap,
+        cloud: &PointCloud2,
+        topic: &str,
+        context: &CloudContext,
+    ) -> Integration {
+        let skipped = |reason, kind, message| {
+            Integration::Skipped(Skipped {
+                reason,
+                kind,
+                message,
+            })
+        };
         let config = &self.config;
-        let waited_out = waiting.arrived.elapsed().as_secs_f64() > config.wait;
         let stamp = cloud.header.stamp.nanos();
-        let offset = (stamp - wall_nanos()) as f64 * 1e-9;
+        let offset = stamp.saturating_sub(context.now_ns) as f64 * 1e-9;
         if offset.abs() > config.max_stamp_offset {
-            self.count(|s| s.dropped += 1);
-            self.warn("cloud_stamp", format!(
-                "{topic}: cloud dropped: its stamp is {offset:.3} s from the node's clock (clouds.max_stamp_offset {} s)",
+            return skipped(SkipReason::Dropped, "cloud_stamp", format!(
+                "{topic}: cloud dropped: its stamp is {offset:.3} s from the clock (clouds.max_stamp_offset {} s)",
                 config.max_stamp_offset
             ));
-            return Outcome::Skipped;
         }
         let tolerance = (config.tf_tolerance * 1e9) as i64;
         let world_from_sensor =
-            match tf.lookup(&self.world_frame, &cloud.header.frame_id, stamp, tolerance) {
+            match context
+                .tf
+                .lookup(&self.world_frame, &cloud.header.frame_id, stamp, tolerance)
+            {
                 Ok(t) => t,
-                Err(e) if e.is_future() && !waited_out => return Outcome::Wait,
+                Err(e) if e.is_future() && !context.waited_out => return Integration::Wait,
                 Err(e) => {
-                    self.count(|s| s.without_transform += 1);
-                    self.warn("cloud_transform", format!("{topic}: cloud skipped: {e}"));
-                    return Outcome::Skipped;
+                    return skipped(
+                        SkipReason::WithoutTransform,
+                        "cloud_transform",
+                        format!("{topic}: cloud skipped: {e}"),
+                    )
                 }
             };
-        let joints = self.joints.lock().map(|h| h.at(stamp, tolerance));
-        let positions = match joints {
-            Ok(Ok(positions)) => positions,
-            Ok(Err(Missing::Later)) if !waited_out => return Outcome::Wait,
-            _ => {
-                self.count(|s| s.without_joint_state += 1);
-                self.warn("cloud_joints", format!(
+        let positions = match (context.joints)(stamp, tolerance) {
+            Ok(positions) => positions,
+            Err(Missing::Later) if !context.waited_out => return Integration::Wait,
+            Err(_) => {
+                return skipped(SkipReason::WithoutJointState, "cloud_joints", format!(
                     "{topic}: cloud skipped: no joint state within clouds.tf_tolerance of its stamp to filter the robot out"
-                ));
-                return Outcome::Skipped;
+                ))
             }
         };
         let points = match cloud::points(cloud, config.max_points) {
             Ok(points) => points,
             Err(e) => {
-                self.count(|s| s.dropped += 1);
-                self.warn("cloud_bad", format!("{topic}: cloud dropped: {e}"));
-                return Outcome::Skipped;
+                return skipped(
+                    SkipReason::Dropped,
+                    "cloud_bad",
+                    format!("{topic}: cloud dropped: {e}"),
+                )
             }
         };
         let in_world: Vec<Point3<f64>> = points.iter().map(|p| world_from_sensor * p).collect();
@@ -311,24 +429,15 @@ impl Sensing {
         let mut to_insert: Vec<Point3<f32>> = kept.iter().map(|p| p.cast::<f32>()).collect();
         filter.retain_outside(&mut to_insert);
         let origin = world_from_sensor.translation.vector.cast::<f32>();
-        match self
-            .map
-            .insert_point_cloud(&to_insert, Point3::from(origin), config.max_range)
-        {
-            Ok(_) => {
-                let seconds = started.elapsed().as_secs_f64();
-                self.count(|s| {
-                    s.integrated += 1;
-                    s.last_integration = seconds;
-                    s.last_points = to_insert.len();
-                });
-                Outcome::Integrated
-            }
-            Err(e) => {
-                self.count(|s| s.dropped += 1);
-                self.warn("cloud_insert", format!("{topic}: cloud dropped: {e}"));
-                Outcome::Skipped
-            }
+        match map.insert_point_cloud(&to_insert, Point3::from(origin), config.max_range) {
+            Ok(_) => Integration::Inserted {
+                points: to_insert.len(),
+            },
+            Err(e) => skipped(
+                SkipReason::Dropped,
+                "cloud_insert",
+                format!("{topic}: cloud dropped: {e}"),
+            ),
         }
     }
 }

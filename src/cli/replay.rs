@@ -1,0 +1,257 @@
+//! `odt replay`: a recorded motion (a rosbag2 MCAP recording or a CSV joint trajectory) through
+//! the node's logic, its distances as CSV, a summary against the safety thresholds, a plot.
+//! Exit status 0: no threshold violated; 2: one was; 1: an error, or samples without a distance.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{json, Map};
+
+use odt::config::Config;
+use odt::replay::{
+    bag_topics, svg_plot, trajectory_events, BagReader, Event, ReplayError, Replayer, Report,
+};
+use odt::robot::JointTrajectory;
+
+/// Where the motion comes from.
+pub enum Recording {
+    Bag { path: PathBuf, topic: String },
+    Csv(PathBuf),
+}
+
+pub struct ReplayRequest<'a> {
+    pub recording: Recording,
+    pub out_csv: &'a Path,
+    pub summary_json: Option<&'a Path>,
+    pub plot: Option<&'a Path>,
+}
+
+/// A threshold was violated: the replay itself went well (exit status 2, not an error).
+#[derive(Debug, thiserror::Error)]
+#[error("a safety threshold is violated (see the summary)")]
+pub struct ThresholdsViolated;
+
+fn progress_bar(total: u64, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "replay [{{bar:40}}] {{percent}}% of {{len}} {unit} ({{elapsed}}, eta {{eta}})"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// A file written whole or not at all: beside its place, then renamed there.
+fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
+    let partial = partial_path(path);
+    std::fs::write(&partial, contents).with_context(|| format!("{}", partial.display()))?;
+    std::fs::rename(&partial, path).with_context(|| format!("{}", path.display()))
+}
+
+fn partial_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
+    let (source_name, events, bar): (
+        String,
+        Box<dyn Iterator<Item = Result<Event, ReplayError>>>,
+        ProgressBar,
+    ) = match &request.recording {
+        Recording::Bag { path, topic } => {
+            let topics = bag_topics(config, topic)?;
+            let bar = progress_bar(BagReader::total_bytes(path)?, "bytes");
+            let counter = bar.clone();
+            let reader = BagReader::open(
+                path,
+                &topics,
+                Box::new(move |file| Box::new(counter.wrap_read(std::io::BufReader::new(file)))),
+            )?;
+            (
+                path.display().to_string(),
+                Box::new(reader.map(|e| e.map_err(ReplayError::from))),
+                bar,
+            )
+        }
+        Recording::Csv(path) => {
+            // The trajectory is checked against the robot before anything else is loaded.
+            let robot = odt::robot::RobotModel::load(&config.robot)?;
+            let trajectory = JointTrajectory::read_csv(path, &robot)?;
+            let bar = progress_bar(trajectory.samples.len() as u64, "samples");
+            let counter = bar.clone();
+            let events: Vec<Event> = trajectory_events(&trajectory).collect();
+            (
+                path.display().to_string(),
+                Box::new(events.into_iter().map(move |e| {
+                    counter.inc(1);
+                    Ok(e)
+                })),
+                bar,
+            )
+        }
+    };
+    let mut replayer = Replayer::new(config, &source_name)?;
+    let mut report = Report::new(
+        replayer.robot(),
+        &config.safety,
+        config.distance.max_distance,
+    );
+    let csv_partial = partial_path(request.out_csv);
+    let file = std::fs::File::create(&csv_partial)
+        .with_context(|| format!("{}", csv_partial.display()))?;
+    let mut csv = std::io::BufWriter::new(file);
+    let csv_error = |e: std::io::Error| anyhow::anyhow!("{}: {e}", csv_partial.display());
+    writeln!(csv, "{}", report.csv_header()).map_err(csv_error)?;
+    let mut samples = Vec::new();
+    let mut span: Option<(i64, i64)> = None;
+    let processing = Instant::now();
+    let mut write_samples = |samples: &mut Vec<odt::replay::Sample>, report: &mut Report| {
+        for sample in samples.drain(..) {
+            report.add(&sample);
+            writeln!(csv, "{}", Report::csv_row(&sample))?;
+        }
+        Ok::<(), std::io::Error>(())
+    };
+    let mut outcome = Ok(());
+    for event in events {
+        let event = match event {
+            Ok(event) => event,
+            Err(e) => {
+                outcome = Err(e);
+                break;
+            }
+        };
+        let time = event.time_ns();
+        span = Some(span.map_or((time, time), |(a, b)| (a.min(time), b.max(time))));
+        if let Err(e) = replayer.apply(event, &mut samples) {
+            outcome = Err(e);
+            break;
+        }
+        write_samples(&mut samples, &mut report).map_err(csv_error)?;
+    }
+    bar.finish_and_clear();
+    if let Err(e) = outcome {
+        let _ = std::fs::remove_file(&csv_partial);
+        return Err(e.into());
+    }
+    replayer.finish(span.map_or(0, |s| s.1), &mut samples);
+    write_samples(&mut samples, &mut report).map_err(csv_error)?;
+    report.finish();
+    let processing_seconds = processing.elapsed().as_secs_f64();
+    csv.into_inner()
+        .map_err(|e| csv_error(e.into_error()))?
+        .sync_all()
+        .map_err(csv_error)?;
+    std::fs::rename(&csv_partial, request.out_csv)
+        .with_context(|| format!("{}", request.out_csv.display()))?;
+    let recorded_seconds = span.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
+    let speed_factor = recorded_seconds / processing_seconds.max(1e-9);
+
+    if let Some(path) = request.summary_json {
+        let mut context = Map::new();
+        context.insert("input".into(), json!(source_name));
+        context.insert(
+            "robot".into(),
+            json!(format!(
+                "{} {}",
+                replayer.robot().brand,
+                replayer.robot().model
+            )),
+        );
+        context.insert("world_frame".into(), json!(replayer.robot().world_frame));
+        context.insert("recorded_seconds".into(), json!(recorded_seconds));
+        context.insert("processing_seconds".into(), json!(processing_seconds));
+        context.insert("speed_factor".into(), json!(speed_factor));
+        context.insert("map_revision".into(), json!(replayer.map_revision()));
+        context.insert(
+            "clouds_integrated".into(),
+            json!(replayer.clouds.integrated),
+        );
+        context.insert("clouds_skipped".into(), json!(replayer.clouds.skipped));
+        context.insert(
+            "joint_states_ignored".into(),
+            json!(replayer.joint_states_ignored),
+        );
+        let text = serde_json::to_string_pretty(&report.to_json(context))?;
+        write_atomically(path, format!("{text}\n").as_bytes())?;
+    }
+    if let Some(path) = request.plot {
+        if path.extension().and_then(|e| e.to_str()) != Some("svg") {
+            bail!(
+                "{}: the plot is written as SVG: give a .svg file",
+                path.display()
+            );
+        }
+        write_atomically(path, svg_plot(&report, &source_name).as_bytes())?;
+    }
+
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "{source_name}: {} samples over {recorded_seconds:.3} s, replayed in {processing_seconds:.3} s ({speed_factor:.0}x real time){}",
+        report.samples,
+        if replayer.clouds.integrated > 0 || !replayer.clouds.skipped.is_empty() {
+            format!(
+                "; clouds: {} integrated, {} skipped",
+                replayer.clouds.integrated,
+                replayer.clouds.skipped.len()
+            )
+        } else {
+            String::new()
+        }
+    )?;
+    for c in &report.cylinders {
+        let minimum = c.min.as_ref().map_or_else(
+            || "no distance within the margin".to_string(),
+            |(t, m)| format!("min {:.4} m at {:.3} s", m.distance, *t as f64 * 1e-9),
+        );
+        let violations = if c.violations.is_empty() {
+            "ok".to_string()
+        } else {
+            c.violations
+                .iter()
+                .map(|v| {
+                    format!(
+                        "{} {:.3}-{:.3} s (min {:.4} m)",
+                        v.level.name(),
+                        v.start_ns as f64 * 1e-9,
+                        v.end_ns as f64 * 1e-9,
+                        v.min_distance
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        writeln!(
+            out,
+            "  {:<16} {minimum}; warning {} m, stop {} m: {violations}",
+            c.name, c.thresholds.warning, c.thresholds.stop
+        )?;
+    }
+    for skipped in &replayer.clouds.skipped {
+        eprintln!("odt: warning: {skipped}");
+    }
+    let unverified: Vec<String> = report
+        .cylinders
+        .iter()
+        .filter(|c| c.samples_without_distance > 0)
+        .map(|c| format!("{} ({} samples)", c.name, c.samples_without_distance))
+        .collect();
+    if !unverified.is_empty() {
+        bail!(
+            "{source_name}: not verified: samples without a distance (no pose or no map) for {}",
+            unverified.join(", ")
+        );
+    }
+    if report.violated() {
+        return Err(ThresholdsViolated.into());
+    }
+    Ok(())
+}

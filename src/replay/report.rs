@@ -1,0 +1,268 @@
+//! What a replay found: each cylinder's minimum distance (when, against which voxel), the spans
+//! of samples at or below its warning and stop thresholds, and the distances over time.
+
+use serde_json::{json, Value};
+
+use crate::config::{SafetyConfig, Thresholds};
+use crate::distance::Status;
+use crate::robot::RobotModel;
+use crate::ros::msg::{CylinderDistance, Point};
+
+use super::Sample;
+
+/// Which threshold a span of samples is at or below.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Warning,
+    Stop,
+}
+
+impl Level {
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Warning => "warning",
+            Level::Stop => "stop",
+        }
+    }
+}
+
+/// Consecutive samples of one cylinder at or below a threshold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Violation {
+    pub level: Level,
+    /// The first and the last sample of the span, ns.
+    pub start_ns: i64,
+    pub end_ns: i64,
+    pub samples: u64,
+    /// The smallest distance in the span, m.
+    pub min_distance: f64,
+}
+
+/// One cylinder over the whole recording.
+#[derive(Clone, Debug)]
+pub struct CylinderSummary {
+    pub name: String,
+    pub link: String,
+    pub thresholds: Thresholds,
+    /// The sample with the smallest distance (the first of equal ones), and when.
+    pub min: Option<(i64, CylinderDistance)>,
+    pub out_of_range_samples: u64,
+    /// NO_POSE or NO_MAP: no distance, so nothing verified.
+    pub samples_without_distance: u64,
+    pub violations: Vec<Violation>,
+    /// The spans still open, warning and stop.
+    open: [Option<Violation>; 2],
+}
+
+impl CylinderSummary {
+    fn add(&mut self, time_ns: i64, result: &CylinderDistance) {
+        let status = result.status;
+        if status == Status::OutOfRange as u8 {
+            self.out_of_range_samples += 1;
+        } else if status != Status::Ok as u8 {
+            self.samples_without_distance += 1;
+        } else if self
+            .min
+            .as_ref()
+            .is_none_or(|(_, m)| result.distance < m.distance)
+        {
+            self.min = Some((time_ns, result.clone()));
+        }
+        let distance = (status == Status::Ok as u8).then_some(result.distance);
+        for (slot, level, threshold) in [
+            (0, Level::Warning, self.thresholds.warning),
+            (1, Level::Stop, self.thresholds.stop),
+        ] {
+            match distance.filter(|&d| d <= threshold) {
+                Some(d) => {
+                    let span = self.open[slot].get_or_insert(Violation {
+                        level,
+                        start_ns: time_ns,
+                        end_ns: time_ns,
+                        samples: 0,
+                        min_distance: d,
+                    });
+                    span.end_ns = time_ns;
+                    span.samples += 1;
+                    span.min_distance = span.min_distance.min(d);
+                }
+                None => self.close(slot),
+            }
+        }
+    }
+
+    fn close(&mut self, slot: usize) {
+        if let Some(span) = self.open[slot].take() {
+            self.violations.push(span);
+        }
+    }
+}
+
+/// Everything a replay reports.
+#[derive(Clone, Debug)]
+pub struct Report {
+    pub cylinders: Vec<CylinderSummary>,
+    pub samples: u64,
+    pub first_ns: Option<i64>,
+    pub last_ns: Option<i64>,
+    pub max_distance: f64,
+    /// Every sample's time (ns) and distances in description order (+inf out of range, NaN
+    /// without a distance), for the plot.
+    pub series: Vec<(i64, Vec<f64>)>,
+}
+
+impl Report {
+    pub fn new(robot: &RobotModel, safety: &SafetyConfig, max_distance: f64) -> Self {
+        Self {
+            cylinders: robot
+                .cylinders()
+                .iter()
+                .map(|c| CylinderSummary {
+                    name: c.name.clone(),
+                    link: c.link.clone(),
+                    thresholds: safety.thresholds(&c.name),
+                    min: None,
+                    out_of_range_samples: 0,
+                    samples_without_distance: 0,
+                    violations: Vec::new(),
+                    open: [None, None],
+                })
+                .collect(),
+            samples: 0,
+            first_ns: None,
+            last_ns: None,
+            max_distance,
+            series: Vec::new(),
+        }
+    }
+
+    pub fn add(&mut self, sample: &Sample) {
+        self.samples += 1;
+        self.first_ns.get_or_insert(sample.time_ns);
+        self.last_ns = Some(sample.time_ns);
+        for (summary, result) in self.cylinders.iter_mut().zip(&sample.distances.cylinders) {
+            summary.add(sample.time_ns, result);
+        }
+        self.series.push((
+            sample.time_ns,
+            sample
+                .distances
+                .cylinders
+                .iter()
+                .map(|c| c.distance)
+                .collect(),
+        ));
+    }
+
+    /// Closes the spans that last to the end of the recording.
+    pub fn finish(&mut self) {
+        for summary in &mut self.cylinders {
+            summary.close(0);
+            summary.close(1);
+            summary
+                .violations
+                .sort_by_key(|v| (v.start_ns, v.level == Level::Stop));
+        }
+    }
+
+    pub fn violated(&self) -> bool {
+        self.cylinders.iter().any(|c| !c.violations.is_empty())
+    }
+
+    /// Samples without a distance, over all cylinders.
+    pub fn unverified(&self) -> u64 {
+        self.cylinders
+            .iter()
+            .map(|c| c.samples_without_distance)
+            .sum()
+    }
+
+    /// The CSV header: `time` (s) and one column per cylinder, in description order.
+    pub fn csv_header(&self) -> String {
+        let mut line = String::from("time");
+        for c in &self.cylinders {
+            line.push(',');
+            line.push_str(&c.name);
+        }
+        line
+    }
+
+    /// One CSV row: the time (s, ns precision) and each cylinder's distance (m; `inf` beyond
+    /// the margin, `nan` without a distance).
+    pub fn csv_row(sample: &Sample) -> String {
+        let mut line = seconds_text(sample.time_ns);
+        for c in &sample.distances.cylinders {
+            line.push(',');
+            line.push_str(&number_text(c.distance));
+        }
+        line
+    }
+
+    /// The summary as JSON; `context` holds what the report does not know (input, timings).
+    pub fn to_json(&self, context: serde_json::Map<String, Value>) -> Value {
+        let seconds = |ns: Option<i64>| ns.map_or(Value::Null, |t| json!(t as f64 * 1e-9));
+        let cylinders: Vec<Value> = self
+            .cylinders
+            .iter()
+            .map(|c| {
+                let (min_time, min) = match &c.min {
+                    Some((t, m)) => (json!(*t as f64 * 1e-9), Some(m)),
+                    None => (Value::Null, None),
+                };
+                json!({
+                    "name": c.name,
+                    "link": c.link,
+                    "warning_distance": c.thresholds.warning,
+                    "stop_distance": c.thresholds.stop,
+                    "min_distance": min.map_or(Value::Null, |m| json!(m.distance)),
+                    "min_time": min_time,
+                    "in_collision": min.is_some_and(|m| m.in_collision),
+                    "voxel_center": min.map_or(Value::Null, |m| point(&m.voxel_center)),
+                    "voxel_size": min.map_or(Value::Null, |m| json!(m.voxel_size)),
+                    "cylinder_point": min.map_or(Value::Null, |m| point(&m.cylinder_point)),
+                    "obstacle_point": min.map_or(Value::Null, |m| point(&m.obstacle_point)),
+                    "out_of_range_samples": c.out_of_range_samples,
+                    "samples_without_distance": c.samples_without_distance,
+                    "violations": c.violations.iter().map(|v| json!({
+                        "level": v.level.name(),
+                        "start": v.start_ns as f64 * 1e-9,
+                        "end": v.end_ns as f64 * 1e-9,
+                        "samples": v.samples,
+                        "min_distance": v.min_distance,
+                    })).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let mut document = context;
+        document.insert("samples".into(), json!(self.samples));
+        document.insert("start".into(), seconds(self.first_ns));
+        document.insert("end".into(), seconds(self.last_ns));
+        document.insert("max_distance".into(), json!(self.max_distance));
+        document.insert("violated".into(), json!(self.violated()));
+        document.insert("unverified_samples".into(), json!(self.unverified()));
+        document.insert("cylinders".into(), Value::Array(cylinders));
+        Value::Object(document)
+    }
+}
+
+fn point(p: &Point) -> Value {
+    json!([p.x, p.y, p.z])
+}
+
+/// ns as seconds with every digit: `-1.5` s is `-1.500000000`.
+pub(super) fn seconds_text(ns: i64) -> String {
+    let sign = if ns < 0 { "-" } else { "" };
+    let abs = ns.unsigned_abs();
+    format!("{sign}{}.{:09}", abs / 1_000_000_000, abs % 1_000_000_000)
+}
+
+/// A distance as CSV text: the shortest text that reads back to the same f64.
+fn number_text(value: f64) -> String {
+    if value.is_nan() {
+        "nan".into()
+    } else if value.is_infinite() {
+        if value > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        format!("{value:?}")
+    }
+}

@@ -1,0 +1,105 @@
+//! The demo's other half: a joint trajectory played as `joint_states` over DDS at a fixed rate,
+//! in a loop, as a robot driver would publish them; the node's `distances` received back, each
+//! with the positions it answers.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use futures::{FutureExt, StreamExt};
+use ros2_client::NodeOptions;
+
+use crate::robot::JointTrajectory;
+
+use super::msg::{DistanceArray, Header, JointState, Time};
+use super::names::{NodeNames, RosArgs};
+use super::node::{dds_error, publisher, reliable, subscription, DdsSettings, NodeError};
+
+/// How the trajectory is played.
+#[derive(Clone, Copy, Debug)]
+pub struct PlayerSettings {
+    pub dds: DdsSettings,
+    /// Joint states per second.
+    pub rate: f64,
+    /// Stop after this long, s; `None`: until told to stop.
+    pub duration: Option<f64>,
+}
+
+/// A distance array from the node, and what it answers.
+pub struct Answer<'a> {
+    pub distances: &'a DistanceArray,
+    /// The trajectory's time and the positions published with the distances' stamp; `None`
+    /// when the stamp is not one of the recent joint states (another publisher's).
+    pub played: Option<(f64, &'a [f64])>,
+}
+
+/// Joint states remembered for matching answers to them.
+const REMEMBERED: usize = 256;
+
+/// Plays `trajectory` until `stop` receives or the duration is over; calls `on_answer` for every
+/// distance array received.
+pub fn play(
+    trajectory: &JointTrajectory,
+    settings: &PlayerSettings,
+    stop: smol::channel::Receiver<()>,
+    mut on_answer: impl FnMut(Answer),
+) -> Result<(), NodeError> {
+    let names = NodeNames::new("odt_demo", &RosArgs::default())?;
+    let context = settings.dds.context()?;
+    let node_name = ros2_client::NodeName::new(&names.namespace, &names.node)
+        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
+    let mut node = context
+        .new_node(node_name, NodeOptions::new().enable_rosout(false))
+        .map_err(|e| NodeError::Dds(format!("node: {e}")))?;
+    let joint_states = publisher::<JointState>(&mut node, &names, "joint_states", reliable(10))?;
+    let distances = subscription::<DistanceArray>(&mut node, &names, "distances", reliable(10))?;
+    let spinner = node.spinner().map_err(dds_error("spinner"))?;
+    std::thread::spawn(move || smol::block_on(spinner.spin()));
+
+    let (first, last) = trajectory.span();
+    let period = last - first;
+    let started = Instant::now();
+    let mut sent: VecDeque<(Time, f64, Vec<f64>)> = VecDeque::with_capacity(REMEMBERED);
+    let tick = Duration::from_secs_f64(1.0 / settings.rate.max(1e-3));
+    smol::block_on(async {
+        let mut timer = smol::Timer::interval(tick);
+        let mut answers = std::pin::pin!(distances.async_stream());
+        loop {
+            futures::select! {
+                _ = timer.next().fuse() => {
+                    let elapsed = started.elapsed().as_secs_f64();
+                    if settings.duration.is_some_and(|d| elapsed >= d) {
+                        break;
+                    }
+                    let time = if period > 0.0 { first + elapsed % period } else { first };
+                    let positions = trajectory.at(time);
+                    let stamp = Time::now();
+                    let message = JointState {
+                        header: Header { stamp, frame_id: String::new() },
+                        name: trajectory.joints.clone(),
+                        position: positions.clone(),
+                        velocity: Vec::new(),
+                        effort: Vec::new(),
+                    };
+                    // A node not yet matched or slow to acknowledge loses this one, as a real
+                    // driver's subscriber would: the next comes a tick later.
+                    let _ = joint_states.publish(message);
+                    if sent.len() == REMEMBERED {
+                        sent.pop_front();
+                    }
+                    sent.push_back((stamp, time, positions));
+                }
+                answer = answers.select_next_some() => {
+                    if let Ok((array, _)) = answer {
+                        let played = sent
+                            .iter()
+                            .find(|(stamp, _, _)| *stamp == array.header.stamp)
+                            .map(|(_, time, positions)| (*time, positions.as_slice()));
+                        on_answer(Answer { distances: &array, played });
+                    }
+                }
+                _ = stop.recv().fuse() => break,
+            }
+        }
+    });
+    Ok(())
+}
