@@ -46,6 +46,17 @@ fn progress_bar(total: u64, unit: &str) -> ProgressBar {
     bar
 }
 
+/// The recording's file name, without the directories (a plot may be shared).
+fn file_name(recording: &Recording) -> String {
+    let path = match recording {
+        Recording::Bag { path, .. } | Recording::Csv(path) => path,
+    };
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}
+
 /// A file written whole or not at all: beside its place, then renamed there.
 fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
     let partial = partial_path(path);
@@ -189,7 +200,11 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
                 path.display()
             );
         }
-        write_atomically(path, svg_plot(&report, &source_name).as_bytes())?;
+        let title = format!(
+            "Distance to the map per cylinder: {}",
+            file_name(&request.recording)
+        );
+        write_atomically(path, svg_plot(&report, &title).as_bytes())?;
     }
 
     let mut out = std::io::stdout().lock();

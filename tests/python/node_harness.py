@@ -17,18 +17,18 @@ SHIPPED_JOINTS = [f"joint_{i}" for i in range(1, 7)]
 TIMEOUT = 30.0  # s; only for giving up, never an assertion about speed
 
 
-class OdtNode:
-    """`odt run` with the tests' service mapping (rmw_cyclonedds's), its output kept in a log file."""
+class LoggedProcess:
+    """A child process (any command line) with its output kept in a log file, run without the caller's
+    ROS_* variables (plus those of `env`)."""
 
-    def __init__(self, odt_bin, log_path, params_file=SHIPPED_PARAMS, ros_args=(), env=None,
-                 service_mapping="cyclonedds"):
-        self.args = [str(odt_bin), "run", "--params-file", str(params_file), "--ros-args",
-                     "-p", f"node.service_mapping:={service_mapping}", *map(str, ros_args)]
+    def __init__(self, args, log_path, env=None, cwd=None):
+        self.args = [str(a) for a in args]
         self.log_path = pathlib.Path(log_path)
         self._log = open(self.log_path, "w")
         full_env = {k: v for k, v in os.environ.items() if not k.startswith("ROS_")}
         full_env.update(env or {})
-        self.proc = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT, env=full_env)
+        self.proc = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT, env=full_env,
+                                     cwd=cwd)
 
     def output(self):
         if not self._log.closed:
@@ -39,7 +39,7 @@ class OdtNode:
         return self.proc.poll() is None
 
     def stop(self, sig=signal.SIGTERM, timeout=TIMEOUT):
-        """Sends `sig` and returns the exit code (killing the node if it does not exit in `timeout` s)."""
+        """Sends `sig` and returns the exit code (killing the process if it does not exit in `timeout` s)."""
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
             try:
@@ -47,9 +47,18 @@ class OdtNode:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-                raise AssertionError(f"odt run did not exit on {sig!r}:\n{self.output()}")
+                raise AssertionError(f"{' '.join(self.args)} did not exit on {sig!r}:\n{self.output()}")
         self._log.close()
         return self.proc.returncode
+
+
+class OdtNode(LoggedProcess):
+    """`odt run` with the tests' service mapping (rmw_cyclonedds's), its output kept in a log file."""
+
+    def __init__(self, odt_bin, log_path, params_file=SHIPPED_PARAMS, ros_args=(), env=None,
+                 service_mapping="cyclonedds"):
+        super().__init__([odt_bin, "run", "--params-file", params_file, "--ros-args",
+                          "-p", f"node.service_mapping:={service_mapping}", *ros_args], log_path, env)
 
 
 class Client:

@@ -1,0 +1,175 @@
+"""`odt demo`, the newcomer's first command: the shipped arm and cell built into the binary, the shipped
+trajectory played as joint states over DDS to the real node, its distances shown. A Cyclone DDS client
+listens to the demo's topics as anyone could: the joint states follow the shipped trajectory, every
+distance it shows is one the node published, and the published distances equal the tests' certified
+reference over the map the node saved through ~/save_map. Runs inside tests/netns-run (loopback only)."""
+import math
+import os
+import pty
+import re
+import select
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from ruamel.yaml import YAML
+
+import ros_wire as w
+from distance_reference import occupied_voxels_from_bt
+from node_harness import REPO, SHIPPED_JOINTS, TIMEOUT, LoggedProcess, wait_until
+from test_node import SHIPPED_MARGIN, check_distances, save_map
+
+SHIPPED_TRAJECTORY = REPO / "config" / "trajectories" / "demo.csv"
+SHIPPED_PARAMS = REPO / "config" / "params.yaml"
+LINE = re.compile(r"^stamp=(\d+)\.(\d{9}) t=(\S+) revision=(\d+) closest=(\S+) min_distance=(\S+) \|(.*)$")
+
+
+def shipped_trajectory():
+    rows = [line for line in SHIPPED_TRAJECTORY.read_text().splitlines() if line and not line.startswith("#")]
+    header = rows[0].split(",")
+    data = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def shipped_thresholds():
+    """name -> (warning, stop) from the shipped params file, read here with ruamel.yaml (rosbags' YAML)."""
+    safety = YAML(typ="safe").load(SHIPPED_PARAMS.read_text())["/**"]["ros__parameters"]["safety"]
+    default = (safety["warning_distance"], safety["stop_distance"])
+    own = {name: (safety["cylinders"][name]["warning_distance"], safety["cylinders"][name]["stop_distance"])
+           for name in safety["cylinders"]["names"]}
+    return default, own
+
+
+def parse_lines(text):
+    lines = {}
+    for line in text.splitlines():
+        match = LINE.match(line)
+        if match:
+            sec, nsec, t, revision, closest, minimum, rest = match.groups()
+            cylinders = {}
+            for token in rest.split():
+                name, value = token.split("=", 1)
+                distance, level = value.rsplit(":", 1)
+                cylinders[name] = (float(distance), level)
+            lines[(int(sec), int(nsec))] = dict(t=float(t), closest=closest, min_distance=float(minimum),
+                                                cylinders=cylinders, revision=int(revision))
+    return lines
+
+
+def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_distances(odt_bin, tmp_path):
+    dds = w.Dds()
+    joints = w.reader(dds, w.topic_name("/joint_states"), w.JointState, depth=10_000)
+    distances = w.reader(dds, w.topic_name("/distances"), w.DistanceArray, depth=10_000)
+    # From a directory without the repository's files: the demo carries its own.
+    demo = LoggedProcess([odt_bin, "demo", "--headless", "--duration", "9", "-p", "node.service_mapping:=cyclonedds"],
+                         tmp_path / "demo.log", cwd=tmp_path)
+    received_joints, received = [], []
+
+    def collect():
+        received_joints.extend(s for s in joints.take(N=10_000) if not isinstance(s, w.InvalidSample))
+        received.extend(s for s in distances.take(N=10_000) if not isinstance(s, w.InvalidSample))
+        return received
+
+    wait_until(collect, TIMEOUT)
+    saved = tmp_path / "demo_map.bt"
+    assert save_map(dds, "/odt/save_map", saved).success
+    demo.proc.wait(TIMEOUT + 9)
+    collect()
+    output = demo.output()
+    assert demo.proc.returncode == 0, output
+    lines = parse_lines(output)
+    assert len(lines) >= 10, output
+
+    # The joint states follow the shipped trajectory, in a loop from its start.
+    trajectory = shipped_trajectory()
+    by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received_joints}
+    by_answer = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received}
+    for stamp, line in lines.items():
+        state = by_stamp[stamp]
+        assert list(state.name) == SHIPPED_JOINTS
+        for name, value in zip(state.name, state.position):
+            # The line's trajectory time is rounded to 1 ms; the arm moves under 1 rad/s.
+            assert abs(value - np.interp(line["t"], trajectory["time"], trajectory[name])) < 2e-3, (name, line)
+
+    # Every line shows a published message, its numbers and levels as the thresholds say.
+    default, own = shipped_thresholds()
+    for stamp, line in lines.items():
+        message = by_answer[stamp]
+        assert line["closest"] == (message.closest_cylinder or "-")
+        assert line["min_distance"] == message.min_distance
+        assert line["revision"] == message.map_revision
+        assert list(line["cylinders"]) == [c.cylinder for c in message.cylinders]
+        for c in message.cylinders:
+            distance, level = line["cylinders"][c.cylinder]
+            assert distance == c.distance or (math.isnan(distance) and math.isnan(c.distance))
+            warning, stop = own.get(c.cylinder, default)
+            expected = ("ok" if c.status == w.CylinderDistance.OUT_OF_RANGE else
+                        "STOP" if c.distance <= stop else "warning" if c.distance <= warning else "ok")
+            assert level == expected, (c.cylinder, c.distance, level)
+    # The trajectory reaches over the table: some line shows a warning.
+    assert any(level == "warning" for line in lines.values() for _, level in line["cylinders"].values())
+
+    # The published distances equal the reference at the joint states they answer.
+    voxels = occupied_voxels_from_bt(saved)
+    answered = [m for m in received if (m.header.stamp.sec, m.header.stamp.nanosec) in by_stamp]
+    assert len(answered) >= 0.9 * len(received) > 0
+    ambiguous = 0
+    for message in answered[:: max(1, len(answered) // 40)]:
+        state = by_stamp[(message.header.stamp.sec, message.header.stamp.nanosec)]
+        ambiguous += check_distances(message, dict(zip(state.name, state.position)), voxels, SHIPPED_MARGIN)
+    assert ambiguous <= 2
+
+
+def test_the_table_is_drawn_in_place_on_a_terminal(odt_bin, tmp_path):
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([str(odt_bin), "demo", "--duration", "3"], stdin=slave, stdout=slave,
+                            stderr=subprocess.STDOUT, cwd=tmp_path,
+                            env={k: v for k, v in os.environ.items() if not k.startswith("ROS_")})
+    os.close(slave)
+    chunks = []
+    deadline = time.monotonic() + TIMEOUT
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([master], [], [], 0.5)
+        if ready:
+            try:
+                data = os.read(master, 65536)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+        elif proc.poll() is not None:
+            break
+    proc.wait(TIMEOUT)
+    os.close(master)
+    text = b"".join(chunks).decode()
+    assert proc.returncode == 0, text
+    # Redrawn in place: the cursor goes back up over the table, lines are cleared, the cursor comes back.
+    assert text.count("\x1b[2K") > 2 * 14, text[-2000:]
+    assert re.search(r"\x1b\[\d+A", text), text[-2000:]
+    assert text.startswith("\x1b[?25l") and text.rstrip().endswith("\x1b[?25h"), text[-200:]
+    # The closest cylinder's row is highlighted (reverse video) and marked; every cylinder has a row.
+    last = text.split("\x1b[?25l")[-1].split("Ctrl-C to stop")[-2]
+    for name in ["base", "turret", "upper_arm", "elbow", "forearm", "wrist", "flange"]:
+        assert f"\x1b[2K{name} " in last or f"\x1b[2K\x1b[1;7m{name} " in last, name
+    assert re.search(r"\x1b\[1;7m\w+ .*<- closest", last), last
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--params-file", SHIPPED_PARAMS], "needs --trajectory"),
+    (["--rate", "0"], "--rate 0"),
+])
+def test_bad_demo_requests_are_refused_with_a_clear_message(odt_bin, args, message):
+    result = subprocess.run([str(odt_bin), "demo", "--headless", "--duration", "1", *map(str, args)],
+                            capture_output=True, text=True, timeout=TIMEOUT)
+    assert result.returncode == 1 and message in result.stderr, result.stderr
+
+
+def test_a_trajectory_without_every_joint_is_refused_naming_the_joint(odt_bin, tmp_path):
+    csv = tmp_path / "short.csv"
+    csv.write_text("time,joint_1,joint_2,joint_3,joint_4,joint_5\n0,0,0,0,0,0\n")
+    result = subprocess.run([str(odt_bin), "demo", "--headless", "--params-file", SHIPPED_PARAMS,
+                             "--trajectory", csv], capture_output=True, text=True, timeout=TIMEOUT)
+    assert result.returncode == 1, result.stderr
+    assert str(csv) in result.stderr and "joint_6" in result.stderr, result.stderr
