@@ -57,23 +57,22 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
             request.rate
         );
     }
-    // Without a params file: the embedded default, written to a directory of its own.
-    let embedded = match &params.params_file {
-        Some(_) => None,
-        None => Some(write_embedded()?),
-    };
-    let params_file = match (&params.params_file, &embedded) {
-        (Some(file), _) => file.clone(),
-        (None, Some(dir)) => dir.path().join("params.yaml"),
-        (None, None) => unreachable!("the embedded files are written when no file is given"),
-    };
-    let trajectory_file = match (&request.trajectory, &embedded) {
-        (Some(file), _) => file.clone(),
-        (None, Some(dir)) => dir.path().join("trajectories/demo.csv"),
-        (None, None) => bail!(
+    // Without a params file: the embedded default, written to a directory of its own (kept
+    // until the demo ends).
+    let (_embedded, params_file, trajectory_file) = match (&params.params_file, &request.trajectory) {
+        (Some(file), Some(trajectory)) => (None, file.clone(), trajectory.clone()),
+        (Some(file), None) => bail!(
             "--params-file {} needs --trajectory FILE.csv (a time column and one per joint of its robot)",
-            params_file.display()
+            file.display()
         ),
+        (None, trajectory) => {
+            let dir = write_embedded()?;
+            let params_file = dir.path().join("params.yaml");
+            let trajectory = trajectory
+                .clone()
+                .unwrap_or_else(|| dir.path().join("trajectories/demo.csv"));
+            (Some(dir), params_file, trajectory)
+        }
     };
     let with_file = ParamsArgs {
         params_file: Some(params_file),

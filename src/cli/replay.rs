@@ -71,6 +71,15 @@ fn partial_path(path: &Path) -> PathBuf {
 }
 
 pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
+    // Checked before the work: a wrong name must not cost a long replay.
+    if let Some(path) = request.plot {
+        if path.extension().and_then(|e| e.to_str()) != Some("svg") {
+            bail!(
+                "{}: the plot is written as SVG: give a .svg file",
+                path.display()
+            );
+        }
+    }
     let (source_name, events, bar): (
         String,
         Box<dyn Iterator<Item = Result<Event, ReplayError>>>,
@@ -185,7 +194,12 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             "clouds_integrated".into(),
             json!(replayer.clouds.integrated),
         );
-        context.insert("clouds_skipped".into(), json!(replayer.clouds.skipped));
+        let remarks = |r: &odt::replay::Remarks| json!({"count": r.count, "first": r.first});
+        context.insert("clouds_skipped".into(), remarks(&replayer.clouds.skipped));
+        context.insert(
+            "bad_transforms".into(),
+            remarks(&replayer.clouds.bad_transforms),
+        );
         context.insert(
             "joint_states_ignored".into(),
             json!(replayer.joint_states_ignored),
@@ -194,12 +208,6 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         write_atomically(path, format!("{text}\n").as_bytes())?;
     }
     if let Some(path) = request.plot {
-        if path.extension().and_then(|e| e.to_str()) != Some("svg") {
-            bail!(
-                "{}: the plot is written as SVG: give a .svg file",
-                path.display()
-            );
-        }
         let title = format!(
             "Distance to the map per cylinder: {}",
             file_name(&request.recording)
@@ -212,11 +220,11 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         out,
         "{source_name}: {} samples over {recorded_seconds:.3} s, replayed in {processing_seconds:.3} s ({speed_factor:.0}x real time){}",
         report.samples,
-        if replayer.clouds.integrated > 0 || !replayer.clouds.skipped.is_empty() {
+        if replayer.clouds.integrated > 0 || replayer.clouds.skipped.count > 0 {
             format!(
                 "; clouds: {} integrated, {} skipped",
                 replayer.clouds.integrated,
-                replayer.clouds.skipped.len()
+                replayer.clouds.skipped.count
             )
         } else {
             String::new()
@@ -250,8 +258,16 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             c.name, c.thresholds.warning, c.thresholds.stop
         )?;
     }
-    for skipped in &replayer.clouds.skipped {
-        eprintln!("odt: warning: {skipped}");
+    for remarks in [&replayer.clouds.skipped, &replayer.clouds.bad_transforms] {
+        for remark in &remarks.first {
+            eprintln!("odt: warning: {remark}");
+        }
+        if remarks.count > remarks.first.len() as u64 {
+            eprintln!(
+                "odt: warning: ... and {} more like these",
+                remarks.count - remarks.first.len() as u64
+            );
+        }
     }
     let unverified: Vec<String> = report
         .cylinders

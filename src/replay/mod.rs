@@ -85,8 +85,29 @@ pub enum ReplayError {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CloudCounts {
     pub integrated: u64,
-    /// Not inserted (no transform or joint state at their stamp, malformed): each with why.
-    pub skipped: Vec<String>,
+    /// Not inserted (no transform or joint state at their stamp, malformed, superseded).
+    pub skipped: Remarks,
+    /// Transforms on /tf and /tf_static that were refused (the node warns about them too).
+    pub bad_transforms: Remarks,
+}
+
+/// Remarks of one kind: how many, and the first few in full (a long recording may hold
+/// thousands).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Remarks {
+    pub count: u64,
+    pub first: Vec<String>,
+}
+
+impl Remarks {
+    const KEPT: usize = 20;
+
+    fn push(&mut self, remark: String) {
+        self.count += 1;
+        if self.first.len() < Self::KEPT {
+            self.first.push(remark);
+        }
+    }
 }
 
 /// The node's logic, fed from a recording instead of DDS.
@@ -197,9 +218,12 @@ impl Replayer {
                 message, is_static, ..
             } => {
                 for transform in &message.transforms {
-                    // A bad transform is the node's warning too; the cloud that needed it is
-                    // skipped and reported below.
-                    let _ = self.tf.insert(transform, is_static);
+                    if let Err(e) = self.tf.insert(transform, is_static) {
+                        let topic = if is_static { "/tf_static" } else { "/tf" };
+                        self.clouds
+                            .bad_transforms
+                            .push(format!("{topic}: transform ignored: {e}"));
+                    }
                 }
             }
         }

@@ -200,13 +200,13 @@ impl Report {
 
     /// The summary as JSON; `context` holds what the report does not know (input, timings).
     pub fn to_json(&self, context: serde_json::Map<String, Value>) -> Value {
-        let seconds = |ns: Option<i64>| ns.map_or(Value::Null, |t| json!(t as f64 * 1e-9));
+        let seconds = |ns: Option<i64>| ns.map_or(Value::Null, |t| json!(seconds_number(t)));
         let cylinders: Vec<Value> = self
             .cylinders
             .iter()
             .map(|c| {
                 let (min_time, min) = match &c.min {
-                    Some((t, m)) => (json!(*t as f64 * 1e-9), Some(m)),
+                    Some((t, m)) => (json!(seconds_number(*t)), Some(m)),
                     None => (Value::Null, None),
                 };
                 json!({
@@ -225,8 +225,8 @@ impl Report {
                     "samples_without_distance": c.samples_without_distance,
                     "violations": c.violations.iter().map(|v| json!({
                         "level": v.level.name(),
-                        "start": v.start_ns as f64 * 1e-9,
-                        "end": v.end_ns as f64 * 1e-9,
+                        "start": seconds_number(v.start_ns),
+                        "end": seconds_number(v.end_ns),
                         "samples": v.samples,
                         "min_distance": v.min_distance,
                     })).collect::<Vec<_>>(),
@@ -254,6 +254,12 @@ pub(super) fn seconds_text(ns: i64) -> String {
     let sign = if ns < 0 { "-" } else { "" };
     let abs = ns.unsigned_abs();
     format!("{sign}{}.{:09}", abs / 1_000_000_000, abs % 1_000_000_000)
+}
+
+/// ns as the f64 nearest to the CSV's text of them, so that a time in the summary finds its row
+/// (`ns as f64 * 1e-9` rounds twice and may land one step off).
+fn seconds_number(ns: i64) -> f64 {
+    seconds_text(ns).parse().unwrap_or(ns as f64 * 1e-9)
 }
 
 /// A distance as CSV text: the shortest text that reads back to the same f64.
