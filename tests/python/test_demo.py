@@ -57,13 +57,18 @@ def parse_lines(text):
     return lines
 
 
+# The demo's tests on DDS domains of their own: no other test's participants see them.
+DEMO_DOMAIN = 60
+TABLE_DOMAIN = 61
+
+
 def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_distances(odt_bin, tmp_path):
-    dds = w.Dds()
+    dds = w.Dds(domain_id=DEMO_DOMAIN)
     joints = w.reader(dds, w.topic_name("/joint_states"), w.JointState, depth=10_000)
     distances = w.reader(dds, w.topic_name("/distances"), w.DistanceArray, depth=10_000)
     # From a directory without the repository's files: the demo carries its own.
     demo = LoggedProcess([odt_bin, "demo", "--headless", "--duration", "9", "-p", "node.service_mapping:=cyclonedds"],
-                         tmp_path / "demo.log", cwd=tmp_path)
+                         tmp_path / "demo.log", env={"ROS_DOMAIN_ID": str(DEMO_DOMAIN)}, cwd=tmp_path)
     received_joints, received = [], []
 
     def collect():
@@ -78,13 +83,17 @@ def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_dis
     collect()
     output = demo.output()
     assert demo.proc.returncode == 0, output
-    lines = parse_lines(output)
+    # The lines from the first joint state and distances this client received on (it may match the demo's
+    # endpoints after the node does); from there on, reliable: every one shown was received here too.
+    by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received_joints}
+    by_answer = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received}
+    assert by_stamp and by_answer, output
+    first = max(min(by_stamp), min(by_answer))
+    lines = {stamp: line for stamp, line in parse_lines(output).items() if stamp >= first}
     assert len(lines) >= 10, output
 
     # The joint states follow the shipped trajectory, in a loop from its start.
     trajectory = shipped_trajectory()
-    by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received_joints}
-    by_answer = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in received}
     for stamp, line in lines.items():
         state = by_stamp[stamp]
         assert list(state.name) == SHIPPED_JOINTS
@@ -125,7 +134,8 @@ def test_the_table_is_drawn_in_place_on_a_terminal(odt_bin, tmp_path):
     master, slave = pty.openpty()
     proc = subprocess.Popen([str(odt_bin), "demo", "--duration", "3"], stdin=slave, stdout=slave,
                             stderr=subprocess.STDOUT, cwd=tmp_path,
-                            env={k: v for k, v in os.environ.items() if not k.startswith("ROS_")})
+                            env={**{k: v for k, v in os.environ.items() if not k.startswith("ROS_")},
+                                 "ROS_DOMAIN_ID": str(TABLE_DOMAIN)})
     os.close(slave)
     chunks = []
     deadline = time.monotonic() + TIMEOUT
