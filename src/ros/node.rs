@@ -448,6 +448,10 @@ pub fn run(
     };
     let (update_sender, map_updates) = smol::channel::bounded(1);
     let (warning_sender, sensing_warnings) = smol::channel::bounded(64);
+    // The first block_on of the process spawns smol's "async-io" thread, which drives every timer
+    // and I/O event when no block_on does, and a thread inherits its creator's scheduling policy:
+    // spawned from here it keeps the default one, not the sensing thread's idle policy.
+    smol::block_on(std::future::ready(()));
     let sensing = start_sensing(
         &mut node,
         names,

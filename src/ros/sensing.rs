@@ -22,9 +22,6 @@ use super::tf::TfBuffer;
 use super::timed::Missing;
 use super::tracker::JointHistory;
 
-/// The sensing thread's nice value (the distances' thread keeps the default, 0).
-const NICE: i32 = 10;
-
 /// What the node loop tells the sensing thread.
 pub enum Command {
     /// Forget every cell; later updates carry this generation.
@@ -110,12 +107,20 @@ impl Sensing {
 
     /// Runs until the loop's end of the command channel closes.
     pub fn run(mut self, endpoints: Endpoints) {
-        // Integrating a cloud takes this thread's core for a hundred milliseconds: when the
-        // distances' thread wants a core too, it comes first.
-        if let Err(e) = rustix::process::setpriority_process(Some(rustix::thread::gettid()), NICE) {
+        // Integrating a cloud keeps a core busy for a hundred milliseconds and more. A niced thread
+        // still holds its core for a whole time slice (milliseconds) against a woken distances'
+        // thread placed behind it; an idle-policy one gives way at once. Its insertion workers
+        // inherit the policy.
+        if let Err(e) = thread_priority::set_thread_priority_and_policy(
+            thread_priority::thread_native_id(),
+            thread_priority::ThreadPriority::Min,
+            thread_priority::ThreadSchedulePolicy::Normal(
+                thread_priority::NormalThreadSchedulePolicy::Idle,
+            ),
+        ) {
             self.warn(
-                "nice",
-                format!("clouds: could not lower the sensing thread's priority: {e}"),
+                "sched_idle",
+                format!("clouds: could not give the sensing thread the idle scheduling policy: {e:?}"),
             );
         }
         let Endpoints {
