@@ -257,7 +257,8 @@ impl OccupancyMap {
 
     /// Whether any cell is known (occupied or free); O(1).
     pub fn has_known_cells(&self) -> bool {
-        self.tree.node_count() > 0
+        // O(1): the node's loop asks it of every new map (counting nodes took 15 ms at 0.02 m).
+        !self.tree.is_empty()
     }
 
     /// At most `threads` (>= 1) threads for each insertion; all cores by default.
