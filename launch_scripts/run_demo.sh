@@ -25,24 +25,5 @@ if [ "${1:-}" = "--help" ] || [ "${1:-}" = "-h" ]; then
     exit 0
 fi
 
-caller=$(pwd)
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-
-cd "$root"
-if [ -n "${ODT:-}" ]; then
-    case "$ODT" in
-        /*) odt=$ODT ;;
-        *) odt="$caller/$ODT" ;;
-    esac
-    if [ ! -x "$odt" ]; then
-        echo "run_demo.sh: ODT=$ODT is not an executable file" >&2
-        exit 2
-    fi
-else
-    odt=target/release/odt
-    if [ ! -x "$odt" ]; then
-        echo "run_demo.sh: $odt is missing: cargo build --release" >&2
-        cargo build --release
-    fi
-fi
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 exec "$odt" demo "$@"

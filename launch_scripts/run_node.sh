@@ -30,34 +30,10 @@ if [ "${1:-}" = "--help" ] || [ "${1:-}" = "-h" ]; then
     exit 0
 fi
 
-caller=$(pwd)
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-
-# A path given by the caller, made absolute against the caller's directory.
-from_caller() {
-    case "$1" in
-        /*) printf '%s\n' "$1" ;;
-        *) printf '%s\n' "$caller/$1" ;;
-    esac
-}
+source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 
 params=config/params.yaml
 if [ -n "${PARAMS:-}" ]; then
     params=$(from_caller "$PARAMS")
-fi
-
-cd "$root"
-if [ -n "${ODT:-}" ]; then
-    odt=$(from_caller "$ODT")
-    if [ ! -x "$odt" ]; then
-        echo "run_node.sh: ODT=$ODT is not an executable file" >&2
-        exit 2
-    fi
-else
-    odt=target/release/odt
-    if [ ! -x "$odt" ]; then
-        echo "run_node.sh: $odt is missing: cargo build --release" >&2
-        cargo build --release
-    fi
 fi
 exec "$odt" run --ros-args --params-file "$params" "$@"

@@ -259,7 +259,8 @@ enum RobotCommand {
 /// The params file and `-p` overrides.
 #[derive(Args)]
 struct ParamsArgs {
-    /// The ROS 2 parameters file (`odt: ros__parameters: ...`).
+    /// The ROS 2 parameters file (`/**: ros__parameters: ...`; sections are matched against the
+    /// node /odt as rcl matches them).
     #[arg(long, value_name = "FILE")]
     params_file: Option<PathBuf>,
     /// A parameter override, `NAME:=VALUE` as with `--ros-args -p`; repeatable.

@@ -170,12 +170,12 @@ def launch(monkeypatch, launch_file, **arguments):
 
 
 def fake_repo(tmp_path, *scripts):
-    """A directory laid out as the repository with copies of `scripts` (from launch_scripts/), for
-    checking what they do with their own repository."""
+    """A directory laid out as the repository with copies of `scripts` (from launch_scripts/) and the
+    common.sh they source, for checking what they do with their own repository."""
     repo = tmp_path / "repo"
     (repo / "launch_scripts").mkdir(parents=True)
     (repo / "config").mkdir()
-    for script in scripts:
+    for script in (*scripts, RUN_NODE.parent / "common.sh"):
         shutil.copy2(script, repo / "launch_scripts" / script.name)
     return repo
 
