@@ -120,7 +120,9 @@ impl Sensing {
         ) {
             self.warn(
                 "sched_idle",
-                format!("clouds: could not give the sensing thread the idle scheduling policy: {e:?}"),
+                format!(
+                    "clouds: could not give the sensing thread the idle scheduling policy: {e:?}"
+                ),
             );
         }
         let Endpoints {
