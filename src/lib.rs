@@ -13,3 +13,4 @@ pub mod robot;
 pub mod ros;
 pub mod scenario;
 mod text_lines;
+pub mod whole_file;

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 
-use odt::config::{Config, SafetyConfig, NODE_NAME};
+use odt::config::{Config, Level, SafetyConfig, NODE_NAME};
 use odt::distance::Status;
 use odt::robot::{JointTrajectory, RobotModel};
 use odt::ros::msg::{CylinderDistance, DistanceArray};
@@ -161,11 +161,18 @@ fn write_file(path: &Path, text: &str) -> Result<()> {
 
 /// A cylinder's distance against its thresholds.
 fn level(result: &CylinderDistance, safety: &SafetyConfig) -> &'static str {
-    let thresholds = safety.thresholds(&result.cylinder);
     match result.status {
-        s if s == Status::Ok as u8 && result.distance <= thresholds.stop => "STOP",
-        s if s == Status::Ok as u8 && result.distance <= thresholds.warning => "warning",
-        s if s == Status::Ok as u8 || s == Status::OutOfRange as u8 => "ok",
+        s if s == Status::Ok as u8 => {
+            match safety
+                .thresholds(&result.cylinder)
+                .violated(result.distance)
+            {
+                Some(Level::Stop) => "STOP",
+                Some(Level::Warning) => "warning",
+                None => "ok",
+            }
+        }
+        s if s == Status::OutOfRange as u8 => "ok",
         s if s == Status::NoPose as u8 => "no pose",
         _ => "no map",
     }

@@ -124,6 +124,48 @@ pub struct Thresholds {
     pub stop: f64,
 }
 
+/// Which threshold a distance is at or below.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    Warning,
+    Stop,
+}
+
+impl Level {
+    /// Every level, the milder first.
+    pub const ALL: [Level; 2] = [Level::Warning, Level::Stop];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Warning => "warning",
+            Level::Stop => "stop",
+        }
+    }
+}
+
+impl Thresholds {
+    /// The threshold of `level`, m.
+    pub fn distance(&self, level: Level) -> f64 {
+        match level {
+            Level::Warning => self.warning,
+            Level::Stop => self.stop,
+        }
+    }
+
+    /// A distance at or below the threshold of `level` violates it.
+    pub fn violates(&self, level: Level, distance: f64) -> bool {
+        distance <= self.distance(level)
+    }
+
+    /// The most severe level `distance` violates, if any.
+    pub fn violated(&self, distance: f64) -> Option<Level> {
+        Level::ALL
+            .into_iter()
+            .rev()
+            .find(|&level| self.violates(level, distance))
+    }
+}
+
 /// The thresholds of every cylinder: one pair for all, and the cylinders that have their own.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SafetyConfig {

@@ -56,22 +56,14 @@ impl OccupancyMap {
     }
 
     /// Writes the map as `.bt` or `.ot` by the file's extension.
-    /// The file appears whole or not at all: it is written beside its place and renamed there, so
-    /// a reader (or a crash) never sees half a map.
+    /// The file appears whole or not at all (`whole_file`): a reader never sees half a map.
     pub fn write_file(&self, path: &Path) -> Result<(), MapError> {
         let bytes = self.to_bytes(MapFormat::from_path(path)?);
         let error = |e: std::io::Error| MapError::File {
             path: path.to_path_buf(),
             message: format!("cannot write: {e}"),
         };
-        let mut partial = path.as_os_str().to_owned();
-        partial.push(".partial");
-        let partial = std::path::PathBuf::from(partial);
-        std::fs::write(&partial, bytes).map_err(error)?;
-        std::fs::rename(&partial, path).map_err(|e| {
-            let _ = std::fs::remove_file(&partial);
-            error(e)
-        })
+        crate::whole_file::write(path, &bytes).map_err(error)
     }
 
     pub fn to_bytes(&self, format: MapFormat) -> Vec<u8> {

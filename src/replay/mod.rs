@@ -22,7 +22,7 @@ use crate::ros::tracker::{JointHistory, Rejection, Tracker, TrackerError};
 
 pub use bag::{BagError, BagReader, BagTopics};
 pub use plot::svg_plot;
-pub use report::{CylinderSummary, Level, Report, Violation};
+pub use report::{CylinderSummary, Report, Violation};
 
 /// One message of a recording, at the time it was recorded (ns).
 #[derive(Clone, Debug)]
@@ -135,13 +135,7 @@ impl Replayer {
         config
             .safety
             .check_cylinders(tracker.robot().cylinders().iter().map(|c| c.name.as_str()))?;
-        let map = tracker
-            .map()
-            .map_or_else(
-                || OccupancyMap::new(config.map.resolution, config.map.occupancy),
-                |m| Ok((*m.map).clone()),
-            )
-            .map_err(TrackerError::from)?;
+        let map = tracker.map_to_build_on().map_err(TrackerError::from)?;
         Ok(Self {
             integrator: CloudIntegrator::new(config, tracker.robot().clone()),
             tracker,
@@ -193,14 +187,7 @@ impl Replayer {
                 self.history
                     .push(stamp.nanos(), self.tracker.positions().clone());
                 self.last_stamp = Some(stamp);
-                let (distances, _, _) = self.tracker.distances(Header {
-                    stamp,
-                    frame_id: self.robot().world_frame.clone(),
-                });
-                samples.push(Sample {
-                    time_ns: stamp.nanos(),
-                    distances,
-                });
+                samples.push(self.answer(stamp, stamp.nanos()));
             }
             Event::Cloud {
                 time_ns,
@@ -229,6 +216,16 @@ impl Replayer {
         }
         self.integrate_pending(now_ns, false, samples);
         Ok(())
+    }
+
+    /// The distances at the last known positions, stamped `stamp`, as a sample at `time_ns`.
+    fn answer(&mut self, stamp: Time, time_ns: i64) -> Sample {
+        let header = Header {
+            stamp,
+            frame_id: self.robot().world_frame.clone(),
+        };
+        let (distances, _, _) = self.tracker.distances(header);
+        Sample { time_ns, distances }
     }
 
     /// The end of the recording: a cloud still waiting for its transform gets none.
@@ -260,14 +257,7 @@ impl Replayer {
                 self.tracker.replace_map(Arc::new(self.map.clone()));
                 // As the node does: the new map is answered with the last joint state.
                 if let Some(stamp) = self.last_stamp {
-                    let (distances, _, _) = self.tracker.distances(Header {
-                        stamp,
-                        frame_id: self.robot().world_frame.clone(),
-                    });
-                    samples.push(Sample {
-                        time_ns: now_ns.max(stamp.nanos()),
-                        distances,
-                    });
+                    samples.push(self.answer(stamp, now_ns.max(stamp.nanos())));
                 }
             }
             Integration::Wait => self.pending = Some((arrived, topic, cloud)),

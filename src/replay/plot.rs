@@ -3,7 +3,9 @@
 
 use std::fmt::Write as _;
 
-use super::report::{Level, Report};
+use crate::config::Level;
+
+use super::report::Report;
 
 const WIDTH: f64 = 960.0;
 const HEIGHT: f64 = 540.0;
@@ -14,6 +16,14 @@ const BOTTOM: f64 = 50.0;
 /// Longer series are reduced to the smallest and largest value of each bucket: the minima a
 /// safety engineer looks for are kept.
 const MAX_POINTS: usize = 4000;
+/// The colour of a level's lines and shading.
+fn level_colour(level: Level) -> &'static str {
+    match level {
+        Level::Warning => "#ff9900",
+        Level::Stop => "#d62728",
+    }
+}
+
 const COLOURS: [&str; 10] = [
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
     "#bcbd22", "#17becf",
@@ -97,9 +107,10 @@ pub fn svg_plot(report: &Report, title: &str) -> String {
     // Violation spans behind everything else.
     for cylinder in &report.cylinders {
         for v in &cylinder.violations {
-            let (colour, opacity) = match v.level {
-                Level::Warning => ("#ff9900", 0.12),
-                Level::Stop => ("#d62728", 0.18),
+            let colour = level_colour(v.level);
+            let opacity = match v.level {
+                Level::Warning => 0.12,
+                Level::Stop => 0.18,
             };
             let x0 = x((v.start_ns - t0) as f64 * 1e-9);
             let x1 = x((v.end_ns - t0) as f64 * 1e-9).max(x0 + 1.0);
@@ -162,10 +173,8 @@ pub fn svg_plot(report: &Report, title: &str) -> String {
     // Thresholds: one dashed line per distinct value and level.
     let mut lines: Vec<(Level, f64, Vec<&str>)> = Vec::new();
     for c in &report.cylinders {
-        for (level, value) in [
-            (Level::Warning, c.thresholds.warning),
-            (Level::Stop, c.thresholds.stop),
-        ] {
+        for level in Level::ALL {
+            let value = c.thresholds.distance(level);
             match lines
                 .iter_mut()
                 .find(|(l, v, _)| *l == level && *v == value)
@@ -176,10 +185,7 @@ pub fn svg_plot(report: &Report, title: &str) -> String {
         }
     }
     for (level, value, names) in &lines {
-        let colour = match level {
-            Level::Warning => "#ff9900",
-            Level::Stop => "#d62728",
-        };
+        let colour = level_colour(*level);
         let whose = if names.len() == report.cylinders.len() {
             String::new()
         } else {

@@ -3,28 +3,12 @@
 
 use serde_json::{json, Value};
 
-use crate::config::{SafetyConfig, Thresholds};
+use crate::config::{Level, SafetyConfig, Thresholds};
 use crate::distance::Status;
 use crate::robot::RobotModel;
 use crate::ros::msg::{CylinderDistance, Point};
 
 use super::Sample;
-
-/// Which threshold a span of samples is at or below.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Level {
-    Warning,
-    Stop,
-}
-
-impl Level {
-    pub fn name(self) -> &'static str {
-        match self {
-            Level::Warning => "warning",
-            Level::Stop => "stop",
-        }
-    }
-}
 
 /// Consecutive samples of one cylinder at or below a threshold.
 #[derive(Clone, Debug, PartialEq)]
@@ -50,8 +34,8 @@ pub struct CylinderSummary {
     /// NO_POSE or NO_MAP: no distance, so nothing verified.
     pub samples_without_distance: u64,
     pub violations: Vec<Violation>,
-    /// The spans still open, warning and stop.
-    open: [Option<Violation>; 2],
+    /// The spans still open, by level (in the order of `Level::ALL`).
+    open: [Option<Violation>; Level::ALL.len()],
 }
 
 impl CylinderSummary {
@@ -69,11 +53,8 @@ impl CylinderSummary {
             self.min = Some((time_ns, result.clone()));
         }
         let distance = (status == Status::Ok as u8).then_some(result.distance);
-        for (slot, level, threshold) in [
-            (0, Level::Warning, self.thresholds.warning),
-            (1, Level::Stop, self.thresholds.stop),
-        ] {
-            match distance.filter(|&d| d <= threshold) {
+        for (slot, level) in Level::ALL.into_iter().enumerate() {
+            match distance.filter(|&d| self.thresholds.violates(level, d)) {
                 Some(d) => {
                     let span = self.open[slot].get_or_insert(Violation {
                         level,
@@ -157,8 +138,9 @@ impl Report {
     /// Closes the spans that last to the end of the recording.
     pub fn finish(&mut self) {
         for summary in &mut self.cylinders {
-            summary.close(0);
-            summary.close(1);
+            for slot in 0..Level::ALL.len() {
+                summary.close(slot);
+            }
             summary
                 .violations
                 .sort_by_key(|v| (v.start_ns, v.level == Level::Stop));

@@ -130,6 +130,27 @@ pub enum NodeError {
     Tracker(#[from] TrackerError),
 }
 
+/// A ROS 2 node of `context` named by `names`, with or without /rosout.
+pub(super) fn new_node(
+    context: &Context,
+    names: &NodeNames,
+    rosout: bool,
+) -> Result<ros2_client::dds::Node, NodeError> {
+    let node_name = NodeName::new(&names.namespace, &names.node)
+        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
+    context
+        .new_node(node_name, NodeOptions::new().enable_rosout(rosout))
+        .map_err(|e| NodeError::Dds(format!("node: {e}")))
+}
+
+/// Starts the node's spinner on a thread of its own: it keeps graph discovery
+/// (ros_discovery_info) up to date.
+pub(super) fn spin(node: &mut ros2_client::dds::Node) -> Result<(), NodeError> {
+    let spinner = node.spinner().map_err(dds_error("spinner"))?;
+    std::thread::spawn(move || smol::block_on(spinner.spin()));
+    Ok(())
+}
+
 pub(super) fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
     move |e| NodeError::Dds(format!("{what}: {e}"))
 }
@@ -361,11 +382,7 @@ fn start_sensing(
     )?;
     let occupied_voxels = publisher::<PointCloud2>(node, names, "occupied_voxels", reliable(1))?;
     let mut map = tracker
-        .map()
-        .map_or_else(
-            || OccupancyMap::new(config.map.resolution, config.map.occupancy),
-            |m| Ok((*m.map).clone()),
-        )
+        .map_to_build_on()
         .map_err(|e| NodeError::Tracker(e.into()))?;
     map.set_insert_threads(config.clouds.threads);
     let (commands, command_receiver) = smol::channel::unbounded();
@@ -411,14 +428,7 @@ pub fn run(
     let (mut tracker, map_warnings) = Tracker::load(config)?;
 
     let context = settings.dds.context()?;
-    let node_name = NodeName::new(&names.namespace, &names.node)
-        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
-    let mut node = context
-        .new_node(
-            node_name,
-            NodeOptions::new().enable_rosout(settings.rosout_logs),
-        )
-        .map_err(|e| NodeError::Dds(format!("node: {e}")))?;
+    let mut node = new_node(&context, names, settings.rosout_logs)?;
     let mut log = Logger {
         rosout: settings.rosout_logs.then(|| node.logging_handle()),
         name: names.fully_qualified(),
@@ -486,9 +496,7 @@ pub fn run(
         .map_err(dds_error("service ~/clear_map"))?;
 
     let watch_dds = dds_threads() == DDS_THREADS;
-    // The spinner keeps graph discovery (ros_discovery_info) up to date on its own thread.
-    let spinner = node.spinner().map_err(dds_error("spinner"))?;
-    std::thread::spawn(move || smol::block_on(spinner.spin()));
+    spin(&mut node)?;
 
     let robot = tracker.robot();
     log.log(

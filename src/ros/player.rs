@@ -6,13 +6,12 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use futures::{FutureExt, StreamExt};
-use ros2_client::NodeOptions;
 
 use crate::robot::JointTrajectory;
 
 use super::msg::{DistanceArray, Header, JointState, Time};
 use super::names::{NodeNames, RosArgs};
-use super::node::{dds_error, publisher, reliable, subscription, DdsSettings, NodeError};
+use super::node::{new_node, publisher, reliable, spin, subscription, DdsSettings, NodeError};
 
 /// How the trajectory is played.
 #[derive(Clone, Copy, Debug)]
@@ -45,15 +44,10 @@ pub fn play(
 ) -> Result<(), NodeError> {
     let names = NodeNames::new("odt_demo", &RosArgs::default())?;
     let context = settings.dds.context()?;
-    let node_name = ros2_client::NodeName::new(&names.namespace, &names.node)
-        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
-    let mut node = context
-        .new_node(node_name, NodeOptions::new().enable_rosout(false))
-        .map_err(|e| NodeError::Dds(format!("node: {e}")))?;
+    let mut node = new_node(&context, &names, false)?;
     let joint_states = publisher::<JointState>(&mut node, &names, "joint_states", reliable(10))?;
     let distances = subscription::<DistanceArray>(&mut node, &names, "distances", reliable(10))?;
-    let spinner = node.spinner().map_err(dds_error("spinner"))?;
-    std::thread::spawn(move || smol::block_on(spinner.spin()));
+    spin(&mut node)?;
 
     let (first, last) = trajectory.span();
     let period = last - first;

@@ -180,6 +180,14 @@ impl Tracker {
         self.map.as_ref()
     }
 
+    /// A map of one's own to change (clouds go into it), starting as the current one.
+    pub fn map_to_build_on(&self) -> Result<OccupancyMap, MapError> {
+        match &self.map {
+            Some(snapshot) => Ok((*snapshot.map).clone()),
+            None => OccupancyMap::new(self.map_config.resolution, self.map_config.occupancy),
+        }
+    }
+
     /// Makes `map` the current one, a new revision; returns the one it replaces.
     pub fn replace_map(&mut self, map: Arc<OccupancyMap>) -> Option<Arc<OccupancyMap>> {
         let revision = self.map.as_ref().map_or(1, |m| m.revision + 1);
