@@ -15,6 +15,7 @@ use odt::replay::{
     bag_topics, svg_plot, trajectory_events, BagReader, Event, ReplayError, Replayer, Report,
 };
 use odt::robot::JointTrajectory;
+use odt::whole_file;
 
 /// Where the motion comes from.
 pub enum Recording {
@@ -57,17 +58,9 @@ fn file_name(recording: &Recording) -> String {
     )
 }
 
-/// A file written whole or not at all: beside its place, then renamed there.
-fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
-    let partial = partial_path(path);
-    std::fs::write(&partial, contents).with_context(|| format!("{}", partial.display()))?;
-    std::fs::rename(&partial, path).with_context(|| format!("{}", path.display()))
-}
-
-fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
-    path.with_file_name(name)
+/// A summary or plot file, whole or not at all.
+fn write_whole(path: &Path, contents: &[u8]) -> Result<()> {
+    whole_file::write(path, contents).with_context(|| format!("{}", path.display()))
 }
 
 pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
@@ -87,13 +80,14 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
     ) = match &request.recording {
         Recording::Bag { path, topic } => {
             let topics = bag_topics(config, topic)?;
-            let bar = progress_bar(BagReader::total_bytes(path)?, "bytes");
+            let bar = progress_bar(0, "bytes");
             let counter = bar.clone();
             let reader = BagReader::open(
                 path,
                 &topics,
                 Box::new(move |file| Box::new(counter.wrap_read(std::io::BufReader::new(file)))),
             )?;
+            bar.set_length(reader.total_bytes());
             (
                 path.display().to_string(),
                 Box::new(reader.map(|e| e.map_err(ReplayError::from))),
@@ -123,7 +117,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         &config.safety,
         config.distance.max_distance,
     );
-    let csv_partial = partial_path(request.out_csv);
+    let csv_partial = whole_file::partial_path(request.out_csv);
     let file = std::fs::File::create(&csv_partial)
         .with_context(|| format!("{}", csv_partial.display()))?;
     let mut csv = std::io::BufWriter::new(file);
@@ -169,7 +163,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         .map_err(|e| csv_error(e.into_error()))?
         .sync_all()
         .map_err(csv_error)?;
-    std::fs::rename(&csv_partial, request.out_csv)
+    whole_file::finish(request.out_csv)
         .with_context(|| format!("{}", request.out_csv.display()))?;
     let recorded_seconds = span.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
     let speed_factor = recorded_seconds / processing_seconds.max(1e-9);
@@ -205,14 +199,14 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             json!(replayer.joint_states_ignored),
         );
         let text = serde_json::to_string_pretty(&report.to_json(context))?;
-        write_atomically(path, format!("{text}\n").as_bytes())?;
+        write_whole(path, format!("{text}\n").as_bytes())?;
     }
     if let Some(path) = request.plot {
         let title = format!(
             "Distance to the map per cylinder: {}",
             file_name(&request.recording)
         );
-        write_atomically(path, svg_plot(&report, &title).as_bytes())?;
+        write_whole(path, svg_plot(&report, &title).as_bytes())?;
     }
 
     let mut out = std::io::stdout().lock();

@@ -130,13 +130,15 @@ pub struct BagReader {
     /// The bag (directory or file), for errors about the whole recording.
     path: PathBuf,
     files: std::vec::IntoIter<PathBuf>,
+    total_bytes: u64,
     current: Option<(PathBuf, mcap::io::MessageReader<Source>)>,
     open: Box<dyn FnMut(std::fs::File) -> Source>,
     topics: BTreeMap<String, Kind>,
     joint_topic: String,
     queue: BinaryHeap<Reverse<Queued>>,
     newest: u64,
-    released: Option<(u64, String)>,
+    /// The recorded time of the last message handed out, ns.
+    released: Option<u64>,
     order: u64,
     messages: u64,
     /// Every topic seen, with its type, for the error when the joint states' is not among them.
@@ -154,6 +156,15 @@ impl BagReader {
         open: Box<dyn FnMut(std::fs::File) -> Source>,
     ) -> Result<Self, BagError> {
         let files = bag_files(path)?;
+        let mut total_bytes = 0;
+        for file in &files {
+            total_bytes += std::fs::metadata(file)
+                .map_err(|error| BagError::Io {
+                    path: file.clone(),
+                    error,
+                })?
+                .len();
+        }
         let mut kinds = BTreeMap::new();
         kinds.insert(topics.joint_states.clone(), Kind::Joints);
         for cloud in &topics.clouds {
@@ -166,6 +177,7 @@ impl BagReader {
         Ok(Self {
             path: path.to_path_buf(),
             files: files.into_iter(),
+            total_bytes,
             current: None,
             open,
             topics: kinds,
@@ -182,14 +194,8 @@ impl BagReader {
     }
 
     /// The bytes of every file of the recording.
-    pub fn total_bytes(path: &Path) -> Result<u64, BagError> {
-        let mut total = 0;
-        for file in bag_files(path)? {
-            total += std::fs::metadata(&file)
-                .map_err(|error| BagError::Io { path: file, error })?
-                .len();
-        }
-        Ok(total)
+    pub fn total_bytes(&self) -> u64 {
+        self.total_bytes
     }
 
     /// The next message of a topic read, in file order; `None` at the end of the last file.
@@ -294,13 +300,13 @@ impl BagReader {
             match self.read_next()? {
                 Some(queued) => {
                     self.newest = self.newest.max(queued.key.0);
-                    if let Some((released, _)) = &self.released {
-                        if queued.key.0 < *released {
+                    if let Some(released) = self.released {
+                        if queued.key.0 < released {
                             return Err(BagError::OutOfOrder {
                                 path: self.path.clone(),
                                 topic: queued.topic,
                                 time: queued.key.0 as f64 * 1e-9,
-                                later: *released as f64 * 1e-9,
+                                later: released as f64 * 1e-9,
                                 window: REORDER_WINDOW_NS as f64 * 1e-9,
                             });
                         }
@@ -312,7 +318,7 @@ impl BagReader {
         }
         match self.queue.pop() {
             Some(Reverse(queued)) => {
-                self.released = Some((queued.key.0, queued.topic));
+                self.released = Some(queued.key.0);
                 Ok(Some(queued.event))
             }
             None if self.joint_messages == 0 => Err(BagError::NoMessages {

@@ -87,13 +87,6 @@ struct Pending {
     arrived: Instant,
 }
 
-enum Outcome {
-    Integrated,
-    /// Not yet: try again when more transforms or joint states have come.
-    Wait,
-    Skipped,
-}
-
 impl Sensing {
     fn warn(&self, kind: &'static str, text: String) {
         let _ = self.warnings.try_send((kind, text));
@@ -201,7 +194,7 @@ impl Sensing {
                 if integrate_now {
                     if let Some(waiting) = pending.take() {
                         match self.integrate(&waiting, &tf_buffer) {
-                            Outcome::Integrated => {
+                            Integration::Inserted { .. } => {
                                 voxels_due = true;
                                 let update = MapUpdate {
                                     map: Arc::new(self.snapshot()),
@@ -211,8 +204,9 @@ impl Sensing {
                                 // The loop takes the newest; an older one not yet taken goes.
                                 let _ = self.updates.force_send(update);
                             }
-                            Outcome::Wait => pending = Some(waiting),
-                            Outcome::Skipped => {}
+                            // Not yet: tried again when more transforms or joint states came.
+                            Integration::Wait => pending = Some(waiting),
+                            Integration::Skipped(_) => {}
                         }
                     }
                 }
@@ -262,7 +256,7 @@ impl Sensing {
     }
 
     /// One cloud into the map, or why not (yet), counted and told.
-    fn integrate(&mut self, waiting: &Pending, tf: &TfBuffer) -> Outcome {
+    fn integrate(&mut self, waiting: &Pending, tf: &TfBuffer) -> Integration {
         let started = Instant::now();
         let waited_out = waiting.arrived.elapsed().as_secs_f64() > self.integrator.config.wait;
         let joints = &self.joints;
@@ -281,27 +275,26 @@ impl Sensing {
                 },
             },
         );
-        match outcome {
+        match &outcome {
             Integration::Inserted { points } => {
                 let seconds = started.elapsed().as_secs_f64();
                 self.count(|s| {
                     s.integrated += 1;
                     s.last_integration = seconds;
-                    s.last_points = points;
+                    s.last_points = *points;
                 });
-                Outcome::Integrated
             }
-            Integration::Wait => Outcome::Wait,
+            Integration::Wait => {}
             Integration::Skipped(skip) => {
                 self.count(|s| match skip.reason {
                     SkipReason::Dropped => s.dropped += 1,
                     SkipReason::WithoutTransform => s.without_transform += 1,
                     SkipReason::WithoutJointState => s.without_joint_state += 1,
                 });
-                self.warn(skip.kind, skip.message);
-                Outcome::Skipped
+                self.warn(skip.kind, skip.message.clone());
             }
         }
+        outcome
     }
 }
 
