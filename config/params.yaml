@@ -75,8 +75,8 @@
       # Default 0.5.
       max_distance: 0.5
       # "search" (default): nearest first over the octree, exact over the whole map; or "bounding_box": the seed
-      # paper's method, only the voxels whose centres lie in the cylinders' bounding box grown by max_distance, a
-      # baseline for comparison and not for safety use (it misses a nearest voxel whose centre lies outside that
+      # paper's method, only the voxels whose centers lie in the cylinders' bounding box grown by max_distance, a
+      # baseline for comparison and not for safety use (it misses a nearest voxel whose center lies outside that
       # box, even a large pruned leaf the cylinder is inside). Default "search".
       method: search
     # The ROS 2 node (`odt run`): topics joint_states (in), distances, distance_markers, /diagnostics (out),
@@ -114,7 +114,7 @@
       max_points: 5000000
       # Clouds stamped further than this from the node's clock (past or future) are dropped, s, > 0. Default 10.0.
       max_stamp_offset: 10.0
-      # occupied_voxels (the occupied cells' centres, for RViz) at most this often, Hz, >= 0; 0: never. Default 1.0.
+      # occupied_voxels (the occupied cells' centers, for RViz) at most this often, Hz, >= 0; 0: never. Default 1.0.
       occupied_voxels_rate: 1.0
       # Threads that integrate a cloud, >= 1 (the other cores stay with the distances). Default 1.
       threads: 1

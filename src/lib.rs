@@ -1,16 +1,10 @@
-//! ODT, the online distance tracker: how far each cylinder of a robot is from the occupied voxels
-//! of an occupancy map. The core (`robot`, and later `map` and `distance`) knows nothing of ROS;
-//! the node, the command line and the benchmarks all call it.
+//! ODT, the online distance tracker, as a ROS 2 node and a command line: the ROS 2 node (`ros`),
+//! the replay of recorded motions (`replay`) and the configuration (`config`), all driving the
+//! ROS-free core [`odt_core`], re-exported here under its module names.
+
+pub use odt_core::{distance, map, mesh, pcd, robot, tracking, whole_file};
 
 pub mod config;
-pub mod distance;
-pub mod map;
-pub mod mesh;
-pub mod pcd;
-mod random;
 pub mod replay;
-pub mod robot;
 pub mod ros;
 pub mod scenario;
-mod text_lines;
-pub mod whole_file;

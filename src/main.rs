@@ -649,10 +649,10 @@ fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
     writeln!(
         out,
         "{:<20} {:<20} {:>8} {:>8}  {:>30}",
-        "cylinder", "link", "radius", "half_h", "centre x y z (m)"
+        "cylinder", "link", "radius", "half_h", "center x y z (m)"
     )?;
     for (cylinder, pose) in robot.cylinders().iter().zip(&placement.world_from_cylinder) {
-        let centre = match pose {
+        let center = match pose {
             Some(p) => {
                 let t = p.translation.vector;
                 format!("{:>9.4} {:>9.4} {:>9.4}", t.x, t.y, t.z)
@@ -662,7 +662,7 @@ fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
         writeln!(
             out,
             "{:<20} {:<20} {:>8.4} {:>8.4}  {:>30}",
-            cylinder.name, cylinder.link, cylinder.radius, cylinder.half_height, centre
+            cylinder.name, cylinder.link, cylinder.radius, cylinder.half_height, center
         )?;
     }
     Ok(())

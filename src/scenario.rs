@@ -18,7 +18,7 @@ pub struct ScenarioError {
     pub message: String,
 }
 
-/// An oriented box of the CAD model: centre, half extents along its axes, orientation.
+/// An oriented box of the CAD model: center, half extents along its axes, orientation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Beam {
     pub world_from_box: Isometry3<f64>,

@@ -83,7 +83,7 @@ impl Reference<'_> {
 
     /// The certified minimum over all voxels, and the voxel attaining the upper bound.
     fn nearest(&self, voxels: &[Voxel]) -> Option<(Bounds, Voxel)> {
-        // Cheap certified bound per voxel: the distance from its centre to the cylinder minus its
+        // Cheap certified bound per voxel: the distance from its center to the cylinder minus its
         // half diagonal; voxels are examined in that order until it passes the best upper bound.
         let mut order: Vec<(f64, usize)> = voxels
             .iter()
@@ -359,7 +359,7 @@ fn random_cylinder(random: &mut Random, map: &OccupancyMap, voxels: &[Voxel]) ->
     let radius = random.scale(1e-3, 2.0);
     let half_height = random.scale(1e-3, 3.0);
     let center = match random.next() % 3 {
-        // Centred on an occupied voxel: inside the structure.
+        // Centerd on an occupied voxel: inside the structure.
         0 => {
             voxels[(random.next() % voxels.len() as u64) as usize]
                 .center
@@ -785,7 +785,7 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
                 odt::distance::ClosestPair {
                     cylinder_point,
                     obstacle_point: as_point(&entry["obstacle_point"]).expect("obstacle point"),
-                    voxel_center: as_point(&entry["voxel_center"]).expect("voxel centre"),
+                    voxel_center: as_point(&entry["voxel_center"]).expect("voxel center"),
                     voxel_size: entry["voxel_size"].as_f64().expect("voxel size"),
                 }
             }),
@@ -1081,7 +1081,7 @@ fn a_voxel_at_exactly_the_margin_is_in_range() {
         assert_eq!(result.status, Status::Ok, "at margin {margin}");
         assert!((result.distance - margin).abs() <= 1e-12, "{result:?}");
         assert_eq!(result.in_collision, margin == 0.0);
-        // The paper's method keeps only voxels whose centres lie in its box: it misses this one.
+        // The paper's method keeps only voxels whose centers lie in its box: it misses this one.
         assert_eq!(query(Method::BoundingBox).status, Status::OutOfRange);
     }
 }

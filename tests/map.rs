@@ -261,9 +261,9 @@ fn stats_agree_with_the_leaves() {
 }
 
 #[test]
-fn a_box_through_cell_centres_clears_exactly_those_cells() {
-    // Boxes whose faces pass exactly through cell centres, where dividing by the resolution
-    // rounds either way: the cells centred on the faces are inside.
+fn a_box_through_cell_centers_clears_exactly_those_cells() {
+    // Boxes whose faces pass exactly through cell centers, where dividing by the resolution
+    // rounds either way: the cells centered on the faces are inside.
     let mut map = OccupancyMap::new(0.05, OccupancyParams::default()).unwrap();
     let keys: Vec<Key> = (0..200u16)
         .map(|i| Key([32668 + i, 32768, 32768]))

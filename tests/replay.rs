@@ -6,9 +6,11 @@
 use std::path::PathBuf;
 
 use odt::config::{Config, Parameters, Thresholds};
+use odt::distance::Status;
 use odt::replay::{Event, Replayer, Report, Sample};
 use odt::robot::{JointTrajectory, RobotModel};
-use odt::ros::msg::{DistanceArray, Header, JointState, Time};
+use odt::ros::msg::{Header, JointState, Time};
+use odt::tracking::Distances;
 
 fn shipped_parameters() -> Parameters {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
@@ -85,16 +87,20 @@ fn bad_trajectories_name_the_line_and_the_column() {
     }
 }
 
-fn sample(time_ns: i64, distances: &[f64], template: &DistanceArray) -> Sample {
-    let mut array = template.clone();
-    for (c, &d) in array.cylinders.iter_mut().zip(distances) {
+fn sample(time_ns: i64, distances: &[f64], template: &Distances) -> Sample {
+    let mut result = template.clone();
+    for (c, &d) in result.report.cylinders.iter_mut().zip(distances) {
         c.distance = d;
-        c.status = if d.is_infinite() { 1 } else { 0 };
+        c.status = if d.is_infinite() {
+            Status::OutOfRange
+        } else {
+            Status::Ok
+        };
         c.in_collision = d == 0.0;
     }
     Sample {
         time_ns,
-        distances: array,
+        distances: result,
     }
 }
 
@@ -164,7 +170,7 @@ fn violation_spans_are_the_runs_at_or_below_each_threshold() {
     assert!(report.cylinders[1..]
         .iter()
         .all(|c| c.violations.is_empty()));
-    let (time, min) = report.cylinders[0].min.clone().unwrap();
+    let (time, min) = report.cylinders[0].min.unwrap();
     assert_eq!((time, min.distance), (7_000_000_000, 0.0));
     assert_eq!(report.cylinders[0].out_of_range_samples, 1);
     // Times before the epoch keep every digit too.

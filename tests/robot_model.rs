@@ -89,7 +89,7 @@ fn closed_form_chain() {
         &pose("finger").translation.vector,
         &Vector3::new(10.0 - 0.6, 0.0, 1.0),
     );
-    // Cylinders: the arm's enclosing cylinder lies along the arm, centred 0.25 m out.
+    // Cylinders: the arm's enclosing cylinder lies along the arm, centered 0.25 m out.
     let arm_cylinder = robot
         .cylinders()
         .iter()
@@ -521,7 +521,7 @@ fn bad_meshes_are_clear_errors() {
 #[test]
 fn derived_mesh_cylinder_holds_every_vertex() {
     let dir = tempfile::tempdir().unwrap();
-    // A tilted, off-centre tetrahedron-ish point set as an ASCII STL.
+    // A tilted, off-center tetrahedron-ish point set as an ASCII STL.
     let vertices = [
         [0.3, -0.2, 1.1],
         [0.9, 0.4, 1.3],
@@ -564,10 +564,10 @@ fn derived_mesh_cylinder_holds_every_vertex() {
         }
         (z_min, z_max) = (z_min.min(local.z), z_max.max(local.z));
     }
-    // Smallest circle: the points on it leave no gap of more than half a turn around the centre (the
+    // Smallest circle: the points on it leave no gap of more than half a turn around the center (the
     // tolerance covers the float32 rounding of the mesh file).
     assert!(largest_angular_gap(boundary_angles) <= std::f64::consts::PI + 1e-6);
-    // Smallest height, centred: the points reach both ends.
+    // Smallest height, centered: the points reach both ends.
     assert!(z_min < -cylinder.half_height + 1e-6 && z_max > cylinder.half_height - 1e-6);
 }
 

@@ -97,7 +97,7 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result
     writeln!(
         out,
         "{:<20} {:<13} {:>10}  {:>30}",
-        "cylinder", "status", "distance", "nearest voxel centre (m)"
+        "cylinder", "status", "distance", "nearest voxel center (m)"
     )?;
     for (i, (cylinder, result)) in robot.cylinders().iter().zip(&report.cylinders).enumerate() {
         let marker = if closest.is_some_and(|(c, _)| c == i) {

@@ -14,7 +14,8 @@ use crate::distance::{DistanceQuery, Method};
 use crate::map::{
     Aabb, CadMode, CadModel, CloudFilter, MapConfig, OccupancyModel, OccupancyParams,
 };
-use crate::robot::{PackageMap, RobotConfig};
+use crate::robot::{PackageMap, RobotConfig, RobotModel};
+use crate::tracking::{CloudIntegrator, CloudPolicy, Now, Tracker, TrackerError};
 
 /// The node's name, and the section of the params file that configures ODT.
 pub const NODE_NAME: &str = "odt";
@@ -212,18 +213,8 @@ pub struct CloudConfig {
     pub topics: Vec<String>,
     /// Reliable subscriptions (matched by reliable publishers only) instead of best effort.
     pub reliable: bool,
-    /// Rays longer than this are cleared up to it and give no hit, m; `None`: unlimited.
-    pub max_range: Option<f64>,
-    /// The crop box (world frame) and the downsampling leaf.
-    pub filter: CloudFilter,
-    /// A transform or joint state this close to a cloud's stamp stands for it, s.
-    pub tf_tolerance: f64,
-    /// How long a cloud waits for its transform and joint state to arrive, s.
-    pub wait: f64,
-    /// Larger clouds are dropped.
-    pub max_points: u64,
-    /// A stamp further than this from the node's clock is dropped, s.
-    pub max_stamp_offset: f64,
+    /// How the clouds are taken into the map.
+    pub policy: CloudPolicy,
     /// `occupied_voxels` at most this often, Hz; 0: never.
     pub occupied_voxels_rate: f64,
     /// Threads that integrate a cloud (the others stay with the distances).
@@ -263,6 +254,22 @@ pub struct NodeConfig {
 }
 
 impl Config {
+    /// The tracker of this configuration: its robot and its map loaded now (with the map's
+    /// loading warnings).
+    pub fn tracker(&self, now: Now) -> Result<(Tracker, Vec<String>), TrackerError> {
+        Tracker::load(&self.robot, &self.map, self.distance, now)
+    }
+
+    /// How this configuration puts depth clouds into the map of `robot` (loaded from it).
+    pub fn cloud_integrator(&self, robot: RobotModel) -> CloudIntegrator {
+        CloudIntegrator {
+            policy: self.clouds.policy.clone(),
+            world_frame: self.robot.world_frame.clone(),
+            robot,
+            self_filter_padding: self.map.self_filter_padding,
+        }
+    }
+
     /// Validates a parameter set: types, ranges, and that no parameter is unknown.
     pub fn from_parameters(parameters: Parameters) -> Result<Self, ConfigError> {
         let mut p = parameters.reader();
@@ -394,15 +401,22 @@ fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
     Ok(CloudConfig {
         topics,
         reliable: p.boolean("clouds.reliable", false)?,
-        max_range: (max_range >= 0.0).then_some(max_range),
-        filter: CloudFilter {
-            crop,
-            leaf: p.double_at_least("clouds.downsample", 0.0, 0.0)?,
+        policy: CloudPolicy {
+            max_range: (max_range >= 0.0).then_some(max_range),
+            filter: CloudFilter {
+                crop,
+                leaf: p.double_at_least("clouds.downsample", 0.0, 0.0)?,
+            },
+            tf_tolerance: p.double_at_least("clouds.tf_tolerance", 0.05, 0.0)?,
+            wait: p.double_at_least("clouds.wait", 0.2, 0.0)?,
+            max_points: p.integer_at_least("clouds.max_points", 5_000_000, 1)? as u64,
+            max_stamp_offset: p.double_between(
+                "clouds.max_stamp_offset",
+                10.0,
+                0.0,
+                f64::INFINITY,
+            )?,
         },
-        tf_tolerance: p.double_at_least("clouds.tf_tolerance", 0.05, 0.0)?,
-        wait: p.double_at_least("clouds.wait", 0.2, 0.0)?,
-        max_points: p.integer_at_least("clouds.max_points", 5_000_000, 1)? as u64,
-        max_stamp_offset: p.double_between("clouds.max_stamp_offset", 10.0, 0.0, f64::INFINITY)?,
         occupied_voxels_rate: p.double_at_least("clouds.occupied_voxels_rate", 1.0, 0.0)?,
         threads: p.integer_at_least("clouds.threads", 1, 1)? as usize,
     })

@@ -1,7 +1,8 @@
 //! `odt replay`: a recorded motion verified offline. The recording's messages (joint states, and
-//! depth clouds and transforms where recorded) go in time order through the node's own tracker
-//! and cloud integration, so every distance is the one the node would have published; the
-//! distances are then checked against each cylinder's warning and stop thresholds.
+//! depth clouds and transforms where recorded) go in time order through the tracking the node
+//! drives, with the recording's clock, so every distance is the one the node would have
+//! published; the distances are then checked against each cylinder's warning and stop
+//! thresholds. Only the message decoders come from `ros`.
 
 mod bag;
 mod plot;
@@ -12,13 +13,10 @@ use std::sync::Arc;
 use thiserror::Error;
 
 use crate::config::Config;
-use crate::map::OccupancyMap;
 use crate::robot::{JointTrajectory, RobotModel, TrajectoryError};
-use crate::ros::msg::{DistanceArray, Header, JointState, PointCloud2, TFMessage, Time};
+use crate::ros::msg::{Header, JointState, PointCloud2, TFMessage, Time};
 use crate::ros::names::{NameError, NodeNames, RosArgs};
-use crate::ros::sensing::{CloudContext, CloudIntegrator, Integration};
-use crate::ros::tf::TfBuffer;
-use crate::ros::tracker::{JointHistory, Rejection, Tracker, TrackerError};
+use crate::tracking::{Distances, Integration, MapUpdater, Now, Rejection, Tracker, TrackerError};
 
 pub use bag::{BagError, BagReader, BagTopics};
 pub use plot::svg_plot;
@@ -53,12 +51,12 @@ impl Event {
     }
 }
 
-/// The distances the node would have published, and when (ns: the joint state's stamp, or the
-/// recording's time when the map changed under a robot standing still).
+/// The distances the node would have published, and when (ns: the joint state's stamp; the
+/// recording's time where it has no stamp, or when the map changed under a robot standing still).
 #[derive(Clone, Debug)]
 pub struct Sample {
     pub time_ns: i64,
-    pub distances: DistanceArray,
+    pub distances: Distances,
 }
 
 #[derive(Debug, Error)]
@@ -110,18 +108,11 @@ impl Remarks {
     }
 }
 
-/// The node's logic, fed from a recording instead of DDS.
+/// The node's logic, fed from a recording instead of DDS: the same tracking, with the
+/// recording's clock.
 pub struct Replayer {
     tracker: Tracker,
-    integrator: CloudIntegrator,
-    /// The map clouds go into; the tracker computes on a copy of it.
-    map: OccupancyMap,
-    tf: TfBuffer,
-    history: JointHistory,
-    /// A cloud whose transform or joint state has not come yet, with its arrival time.
-    pending: Option<(i64, String, PointCloud2)>,
-    /// The stamp of the last joint state used.
-    last_stamp: Option<Time>,
+    updater: MapUpdater<PointCloud2>,
     /// Where the messages come from, for errors.
     source_name: String,
     pub clouds: CloudCounts,
@@ -131,19 +122,14 @@ pub struct Replayer {
 
 impl Replayer {
     pub fn new(config: &Config, source_name: &str) -> Result<Self, ReplayError> {
-        let (tracker, _) = Tracker::load(config)?;
+        let (tracker, _) = config.tracker(Now::at(0))?;
         config
             .safety
             .check_cylinders(tracker.robot().cylinders().iter().map(|c| c.name.as_str()))?;
-        let map = tracker.map_to_build_on().map_err(TrackerError::from)?;
+        let integrator = config.cloud_integrator(tracker.robot().clone());
         Ok(Self {
-            integrator: CloudIntegrator::new(config, tracker.robot().clone()),
+            updater: MapUpdater::new(integrator, tracker.map_to_build_on()),
             tracker,
-            map,
-            tf: TfBuffer::default(),
-            history: JointHistory::default(),
-            pending: None,
-            last_stamp: None,
             source_name: source_name.to_string(),
             clouds: CloudCounts::default(),
             joint_states_ignored: 0,
@@ -156,15 +142,15 @@ impl Replayer {
 
     /// The revision of the map the distances are computed on.
     pub fn map_revision(&self) -> u64 {
-        self.tracker.map().map_or(0, |m| m.revision)
+        self.tracker.map().revision
     }
 
     /// Applies one event; pushes the distances it gives rise to onto `samples`.
     pub fn apply(&mut self, event: Event, samples: &mut Vec<Sample>) -> Result<(), ReplayError> {
-        let now_ns = event.time_ns();
+        let now = Now::at(event.time_ns());
         match event {
             Event::Joints { time_ns, state } => {
-                match self.tracker.apply(&state) {
+                match self.tracker.joint_state(&state.input(), now) {
                     Ok(_) => {}
                     Err(Rejection::NoKnownJoint(_)) => {
                         self.joint_states_ignored += 1;
@@ -178,90 +164,53 @@ impl Replayer {
                         })
                     }
                 }
-                // An unstamped joint state stands at the time it was recorded.
-                let stamp = if state.header.stamp == Time::default() {
-                    Time::from_nanos(time_ns)
+                let distances = self.tracker.answer(1, state.header.stamp.nanos());
+                // The report's time: the stamp, or where there is none, the recording's time.
+                let time_ns = if distances.stamp_ns == 0 {
+                    time_ns
                 } else {
-                    state.header.stamp
+                    distances.stamp_ns
                 };
-                self.history
-                    .push(stamp.nanos(), self.tracker.positions().clone());
-                self.last_stamp = Some(stamp);
-                samples.push(self.answer(stamp, stamp.nanos()));
+                samples.push(Sample { time_ns, distances });
             }
-            Event::Cloud {
-                time_ns,
-                topic,
-                cloud,
-            } => {
-                if let Some((_, topic, _)) = self.pending.take() {
-                    self.clouds
-                        .skipped
-                        .push(format!("{topic}: a cloud superseded by a newer one"));
+            Event::Cloud { topic, cloud, .. } => {
+                if let Some(remark) = self.updater.cloud(&topic, cloud, now) {
+                    self.clouds.skipped.push(remark.text);
                 }
-                self.pending = Some((time_ns, topic, cloud));
             }
             Event::Transforms {
                 message, is_static, ..
             } => {
                 for transform in &message.transforms {
-                    if let Err(e) = self.tf.insert(transform, is_static) {
-                        let topic = if is_static { "/tf_static" } else { "/tf" };
-                        self.clouds
-                            .bad_transforms
-                            .push(format!("{topic}: transform ignored: {e}"));
+                    if let Some(remark) = self.updater.transform(&transform.stamped(), is_static) {
+                        self.clouds.bad_transforms.push(remark.text);
                     }
                 }
             }
         }
-        self.integrate_pending(now_ns, false, samples);
+        self.integrate_pending(now, false, samples);
         Ok(())
-    }
-
-    /// The distances at the last known positions, stamped `stamp`, as a sample at `time_ns`.
-    fn answer(&mut self, stamp: Time, time_ns: i64) -> Sample {
-        let header = Header {
-            stamp,
-            frame_id: self.robot().world_frame.clone(),
-        };
-        let (distances, _, _) = self.tracker.distances(header);
-        Sample { time_ns, distances }
     }
 
     /// The end of the recording: a cloud still waiting for its transform gets none.
     pub fn finish(&mut self, now_ns: i64, samples: &mut Vec<Sample>) {
-        self.integrate_pending(now_ns, true, samples);
+        self.integrate_pending(Now::at(now_ns), true, samples);
     }
 
-    fn integrate_pending(&mut self, now_ns: i64, at_end: bool, samples: &mut Vec<Sample>) {
-        let Some((arrived, topic, cloud)) = self.pending.take() else {
-            return;
-        };
-        let waited_out =
-            at_end || (now_ns.saturating_sub(arrived)) as f64 * 1e-9 > self.integrator.config.wait;
-        let history = &self.history;
-        let outcome = self.integrator.integrate(
-            &mut self.map,
-            &cloud,
-            &topic,
-            &CloudContext {
-                now_ns: arrived,
-                waited_out,
-                tf: &self.tf,
-                joints: &|stamp, tolerance| history.at(stamp, tolerance),
-            },
-        );
-        match outcome {
-            Integration::Inserted { .. } => {
+    fn integrate_pending(&mut self, now: Now, at_end: bool, samples: &mut Vec<Sample>) {
+        let joints = self.tracker.joint_history();
+        match self.updater.integrate(now, &*joints, at_end) {
+            Some(Integration::Inserted { .. }) => {
                 self.clouds.integrated += 1;
-                self.tracker.replace_map(Arc::new(self.map.clone()));
+                let map = Arc::new(self.updater.snapshot(None));
                 // As the node does: the new map is answered with the last joint state.
-                if let Some(stamp) = self.last_stamp {
-                    samples.push(self.answer(stamp, now_ns.max(stamp.nanos())));
+                if let (_, Some(distances)) = self.tracker.map_changed(map, now) {
+                    let time_ns = now.steady_ns.max(distances.stamp_ns);
+                    samples.push(Sample { time_ns, distances });
                 }
             }
-            Integration::Wait => self.pending = Some((arrived, topic, cloud)),
-            Integration::Skipped(skip) => self.clouds.skipped.push(skip.message),
+            Some(Integration::Skipped { remark, .. }) => self.clouds.skipped.push(remark.text),
+            Some(Integration::Wait) | None => {}
         }
     }
 }

@@ -4,9 +4,10 @@
 use serde_json::{json, Value};
 
 use crate::config::{Level, SafetyConfig, Thresholds};
-use crate::distance::Status;
+use nalgebra::Point3;
+
+use crate::distance::{ClosestPair, CylinderDistance, Status};
 use crate::robot::RobotModel;
-use crate::ros::msg::{CylinderDistance, Point};
 
 use super::Sample;
 
@@ -41,18 +42,18 @@ pub struct CylinderSummary {
 impl CylinderSummary {
     fn add(&mut self, time_ns: i64, result: &CylinderDistance) {
         let status = result.status;
-        if status == Status::OutOfRange as u8 {
+        if status == Status::OutOfRange {
             self.out_of_range_samples += 1;
-        } else if status != Status::Ok as u8 {
+        } else if status != Status::Ok {
             self.samples_without_distance += 1;
         } else if self
             .min
             .as_ref()
             .is_none_or(|(_, m)| result.distance < m.distance)
         {
-            self.min = Some((time_ns, result.clone()));
+            self.min = Some((time_ns, *result));
         }
-        let distance = (status == Status::Ok as u8).then_some(result.distance);
+        let distance = (status == Status::Ok).then_some(result.distance);
         for (slot, level) in Level::ALL.into_iter().enumerate() {
             match distance.filter(|&d| self.thresholds.violates(level, d)) {
                 Some(d) => {
@@ -121,13 +122,18 @@ impl Report {
         self.samples += 1;
         self.first_ns.get_or_insert(sample.time_ns);
         self.last_ns = Some(sample.time_ns);
-        for (summary, result) in self.cylinders.iter_mut().zip(&sample.distances.cylinders) {
+        for (summary, result) in self
+            .cylinders
+            .iter_mut()
+            .zip(&sample.distances.report.cylinders)
+        {
             summary.add(sample.time_ns, result);
         }
         self.series.push((
             sample.time_ns,
             sample
                 .distances
+                .report
                 .cylinders
                 .iter()
                 .map(|c| c.distance)
@@ -173,7 +179,7 @@ impl Report {
     /// the margin, `nan` without a distance).
     pub fn csv_row(sample: &Sample) -> String {
         let mut line = seconds_text(sample.time_ns);
-        for c in &sample.distances.cylinders {
+        for c in &sample.distances.report.cylinders {
             line.push(',');
             line.push_str(&number_text(c.distance));
         }
@@ -199,10 +205,10 @@ impl Report {
                     "min_distance": min.map_or(Value::Null, |m| json!(m.distance)),
                     "min_time": min_time,
                     "in_collision": min.is_some_and(|m| m.in_collision),
-                    "voxel_center": min.map_or(Value::Null, |m| point(&m.voxel_center)),
-                    "voxel_size": min.map_or(Value::Null, |m| json!(m.voxel_size)),
-                    "cylinder_point": min.map_or(Value::Null, |m| point(&m.cylinder_point)),
-                    "obstacle_point": min.map_or(Value::Null, |m| point(&m.obstacle_point)),
+                    "voxel_center": min.map_or(Value::Null, |m| point(m, |p| p.voxel_center)),
+                    "voxel_size": min.map_or(Value::Null, |m| json!(m.closest.map(|p| p.voxel_size))),
+                    "cylinder_point": min.map_or(Value::Null, |m| point(m, |p| p.cylinder_point)),
+                    "obstacle_point": min.map_or(Value::Null, |m| point(m, |p| p.obstacle_point)),
                     "out_of_range_samples": c.out_of_range_samples,
                     "samples_without_distance": c.samples_without_distance,
                     "violations": c.violations.iter().map(|v| json!({
@@ -227,8 +233,15 @@ impl Report {
     }
 }
 
-fn point(p: &Point) -> Value {
-    json!([p.x, p.y, p.z])
+/// A point of the closest pair as `[x, y, z]` (nulls without one, as the message's NaN).
+fn point(result: &CylinderDistance, which: impl Fn(&ClosestPair) -> Point3<f64>) -> Value {
+    result
+        .closest
+        .as_ref()
+        .map_or(json!([null, null, null]), |pair| {
+            let p = which(pair);
+            json!([p.x, p.y, p.z])
+        })
 }
 
 /// ns as seconds with every digit: `-1.5` s is `-1.500000000`.

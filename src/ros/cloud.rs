@@ -6,7 +6,23 @@
 use nalgebra::Point3;
 use thiserror::Error;
 
+use crate::tracking::DepthCloud;
+
 use super::msg::{PointCloud2, PointField};
+
+impl DepthCloud for PointCloud2 {
+    fn frame(&self) -> &str {
+        &self.header.frame_id
+    }
+
+    fn stamp_ns(&self) -> i64 {
+        self.header.stamp.nanos()
+    }
+
+    fn points(&self, max_points: u64) -> Result<Vec<Point3<f64>>, String> {
+        points(self, max_points).map_err(|e| e.to_string())
+    }
+}
 
 /// Why a cloud cannot be read.
 #[derive(Debug, Error, PartialEq)]

@@ -381,9 +381,4 @@ impl Time {
     }
 }
 
-/// The wall clock, ns since the Unix epoch (the clock of stamps and of DDS reception times).
-pub fn wall_nanos() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
-}
+pub use crate::tracking::wall_nanos;

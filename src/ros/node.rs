@@ -1,111 +1,32 @@
-//! `odt run`: the ROS 2 node on ros2-client (RustDDS). Joint states in; distances, markers and
-//! diagnostics out; the map services. Everything it computes comes from the [`Tracker`].
+//! `odt run`: the ROS 2 node. One [`Node`] value with one method per event (joint states, a map
+//! update, a save, a clear, a tick, a DDS failure), each testable without DDS; the run loop
+//! only waits for the next event and hands it over. Everything computed comes from the tracking.
 
-use std::collections::HashMap;
-use std::io::Write as _;
-use std::net::{IpAddr, Ipv4Addr};
-use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use futures::stream::FuturesUnordered;
 use futures::{FutureExt, StreamExt};
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::dds::{NodeLoggingHandle, RosoutRaw, ServiceMapping};
-use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::{
-    Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, RmwRequestId,
-    ServiceTypeName,
-};
+use ros2_client::qos::{Durability, Reliability};
+use ros2_client::{RmwRequestId, ServiceTypeName};
 use thiserror::Error;
 
 use crate::config::{Config, RequestReplyMapping};
+use crate::map::OccupancyMap;
+use crate::tracking::{
+    name_list, CloudStats, Distances, MapUpdater, SystemClock, Tracker, TrackerError,
+};
 
+use super::dds::{self, dds_threads, publisher, qos, reliable, subscription, DdsSettings};
+use super::diagnostics;
+use super::log::Logger;
 use super::msg::{
-    wall_nanos, DiagnosticArray, DiagnosticStatus, DistanceArray, Empty, Header, JointState,
-    KeyValue, MarkerArray, PointCloud2, RosMessage, SaveMapRequest, SaveMapResponse, TFMessage,
-    Time,
+    wall_nanos, DiagnosticArray, DistanceArray, Empty, Header, JointState, MarkerArray,
+    PointCloud2, SaveMapRequest, SaveMapResponse, TFMessage, Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
-use super::sensing::{CloudIntegrator, CloudStats, Command, Endpoints, MapUpdate, Sensing};
-use super::tracker::JointHistory;
-use super::tracker::{Tracker, TrackerError};
-use crate::map::OccupancyMap;
-
-/// Where the node's DDS traffic may go, from the ROS 2 environment variables.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct DdsSettings {
-    /// `ROS_DOMAIN_ID`, 0 when unset.
-    pub domain_id: u16,
-    /// `ROS_LOCALHOST_ONLY=1` or `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: loopback only.
-    pub localhost_only: bool,
-}
-
-/// The largest domain id whose ports fit in UDP (RTPS port mapping with the default gains).
-const MAX_DOMAIN_ID: u16 = 232;
-
-impl DdsSettings {
-    /// A ROS 2 context on its own DomainParticipant in the settings' domain and networks.
-    pub(super) fn context(&self) -> Result<Context, NodeError> {
-        let mut participant = DomainParticipantBuilder::new(self.domain_id);
-        if self.localhost_only {
-            participant = participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
-        }
-        let participant = participant
-            .build()
-            .map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
-        Context::from_domain_participant(participant).map_err(dds_error("context"))
-    }
-
-    /// Reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE` through
-    /// `var` (the caller owns the environment).
-    pub fn from_environment(var: impl Fn(&str) -> Option<String>) -> Result<Self, NodeError> {
-        let bad = |variable: &str, message: String| NodeError::Environment {
-            variable: variable.into(),
-            message,
-        };
-        let domain_id = match var("ROS_DOMAIN_ID").map(|v| v.trim().to_string()) {
-            None => 0,
-            Some(v) if v.is_empty() => 0,
-            Some(v) => v
-                .parse::<u16>()
-                .ok()
-                .filter(|&d| d <= MAX_DOMAIN_ID)
-                .ok_or_else(|| {
-                    bad(
-                        "ROS_DOMAIN_ID",
-                        format!("'{v}' is not a domain id (an integer from 0 to {MAX_DOMAIN_ID})"),
-                    )
-                })?,
-        };
-        let localhost_flag = match var("ROS_LOCALHOST_ONLY").as_deref().map(str::trim) {
-            None | Some("") | Some("0") => false,
-            Some("1") => true,
-            Some(other) => {
-                return Err(bad(
-                    "ROS_LOCALHOST_ONLY",
-                    format!("'{other}' is neither 0 nor 1"),
-                ))
-            }
-        };
-        let range = var("ROS_AUTOMATIC_DISCOVERY_RANGE").map(|v| v.trim().to_ascii_uppercase());
-        let localhost_range = match range.as_deref() {
-            None | Some("") | Some("SUBNET") | Some("SYSTEM_DEFAULT") => false,
-            // OFF allows no automatic discovery at all; loopback only is the nearest ODT offers.
-            Some("LOCALHOST") | Some("OFF") => true,
-            Some(other) => {
-                return Err(bad(
-                    "ROS_AUTOMATIC_DISCOVERY_RANGE",
-                    format!("'{other}' is not one of SUBNET, LOCALHOST, OFF, SYSTEM_DEFAULT"),
-                ))
-            }
-        };
-        Ok(Self {
-            domain_id,
-            localhost_only: localhost_flag || localhost_range,
-        })
-    }
-}
+use super::save::save;
+use super::sensing::{Command, Endpoints, MapUpdate, Sensing};
 
 /// How the node is started: its names, its DDS domain and its logging.
 #[derive(Clone, Debug)]
@@ -117,7 +38,7 @@ pub struct NodeSettings {
     pub stdout_logs: bool,
 }
 
-/// Why the node could not start.
+/// Why the node could not start, or had to stop.
 #[derive(Debug, Error)]
 pub enum NodeError {
     #[error("environment variable {variable}: {message}")]
@@ -130,198 +51,307 @@ pub enum NodeError {
     Tracker(#[from] TrackerError),
 }
 
-/// A ROS 2 node of `context` named by `names`, with or without /rosout.
-pub(super) fn new_node(
-    context: &Context,
-    names: &NodeNames,
-    rosout: bool,
-) -> Result<ros2_client::dds::Node, NodeError> {
-    let node_name = NodeName::new(&names.namespace, &names.node)
-        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
-    context
-        .new_node(node_name, NodeOptions::new().enable_rosout(rosout))
-        .map_err(|e| NodeError::Dds(format!("node: {e}")))
-}
-
-/// Starts the node's spinner on a thread of its own: it keeps graph discovery
-/// (ros_discovery_info) up to date.
-pub(super) fn spin(node: &mut ros2_client::dds::Node) -> Result<(), NodeError> {
-    let spinner = node.spinner().map_err(dds_error("spinner"))?;
-    std::thread::spawn(move || smol::block_on(spinner.spin()));
-    Ok(())
-}
-
-pub(super) fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
-    move |e| NodeError::Dds(format!("{what}: {e}"))
-}
-
-/// Repeated warnings are told at most this often, with the count of those not told.
-const THROTTLE: Duration = Duration::from_secs(5);
-
 /// Joint states taken at once before the distances are computed: bounds a batch when they arrive
 /// faster than they are read.
 const MAX_BATCH: usize = 1000;
 
-/// Log lines to stderr and /rosout, repeated ones throttled.
-struct Logger {
-    rosout: Option<NodeLoggingHandle>,
-    name: String,
-    level: LogLevel,
-    stdout: bool,
-    throttled: HashMap<&'static str, (Instant, u64)>,
+/// One joint state as DDS handed it over.
+pub struct JointSample {
+    /// The message, or why it could not be decoded.
+    pub state: Result<JointState, String>,
+    /// Its publisher's id and sequence number (gaps are lost messages).
+    pub publisher: Option<(Vec<u8>, i64)>,
+    /// When DDS received it, wall ns.
+    pub received_ns: Option<i64>,
 }
 
-impl Logger {
-    fn log(&self, level: LogLevel, text: &str) {
-        if level < self.level {
-            return;
-        }
-        if self.stdout {
-            // A closed stderr (`odt run 2>&1 | head`) must not stop the node.
-            let _ = writeln!(
-                std::io::stderr().lock(),
-                "[{}] [{}]: {text}",
-                level.name(),
-                self.name
-            );
-        }
-        if let Some(handle) = &self.rosout {
-            let ros_level = match level {
-                LogLevel::Debug => ros2_client::log::LogLevel::Debug,
-                LogLevel::Info => ros2_client::log::LogLevel::Info,
-                LogLevel::Warn => ros2_client::log::LogLevel::Warn,
-                LogLevel::Error => ros2_client::log::LogLevel::Error,
-                LogLevel::Fatal => ros2_client::log::LogLevel::Fatal,
-            };
-            handle.rosout_raw(
-                ros2_client::builtin_interfaces::Time::now(),
-                ros_level,
-                &self.name,
-                text,
-                file!(),
-                "odt::ros::node",
-                line!(),
-            );
-        }
-    }
-
-    /// Logs at most once per [`THROTTLE`] for each `key`.
-    fn throttled(&mut self, key: &'static str, level: LogLevel, text: &str) {
-        let now = Instant::now();
-        match self.throttled.get_mut(key) {
-            Some((last, suppressed)) if now.duration_since(*last) < THROTTLE => *suppressed += 1,
-            entry => {
-                let suppressed = entry.map_or(0, |(_, s)| *s);
-                let text = if suppressed > 0 {
-                    format!("{text} ({suppressed} more like it since the last report)")
-                } else {
-                    text.to_string()
-                };
-                self.log(level, &text);
-                self.throttled.insert(key, (now, 0));
-            }
-        }
-    }
+/// Where the node's messages go: the publishers live, a recorder in tests. An error is the
+/// publisher's refusal, as text.
+pub trait Outputs {
+    fn distances(&mut self, message: DistanceArray) -> Result<(), String>;
+    fn markers(&mut self, message: MarkerArray) -> Result<(), String>;
+    fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String>;
 }
 
-pub(super) fn qos(reliability: Reliability, depth: usize) -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability(reliability)
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth })
+/// When what a publication answers arrived: DDS's reception (wall ns), or the node's steady time.
+#[derive(Clone, Copy)]
+enum Since {
+    Wall(i64),
+    Steady(i64),
 }
 
-/// Reliable, and a publication that finds the window full fails at once: a subscriber that does
-/// not acknowledge must never hold up the node (ros2-client's default waits up to 100 ms).
-pub(super) fn reliable(depth: usize) -> QosProfile {
-    qos(
-        Reliability::Reliable {
-            when_full: WhenFull::Fail,
-        },
-        depth,
-    )
+/// The node's end of the sensing thread.
+pub struct SensingLink {
+    commands: smol::channel::Sender<Command>,
+    /// The maps replaced, back to the sensing thread: it reuses or frees them, off this loop.
+    recycle: smol::channel::Sender<Arc<OccupancyMap>>,
+    stats: Arc<Mutex<CloudStats>>,
+    thread: std::thread::JoinHandle<()>,
 }
 
-fn type_name<M: RosMessage>() -> MessageTypeName {
-    MessageTypeName::new(M::PACKAGE, M::NAME)
-}
-
-/// `name` resolved for this node (expanded, remapped), as ros2-client takes it.
-fn resolved(names: &NodeNames, name: &str) -> Result<Name, NodeError> {
-    let resolved = names.resolve(name)?;
-    Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
-}
-
-pub(super) fn publisher<M: RosMessage>(
-    node: &mut ros2_client::dds::Node,
-    names: &NodeNames,
-    name: &str,
-    qos: QosProfile,
-) -> Result<ros2_client::dds::Publisher<M>, NodeError> {
-    let topic = node
-        .create_topic(&resolved(names, name)?, type_name::<M>(), &qos)
-        .map_err(dds_error(name))?;
-    node.create_publisher::<M>(&topic, Some(qos))
-        .map_err(dds_error(name))
-}
-
-pub(super) fn subscription<M: RosMessage + 'static>(
-    node: &mut ros2_client::dds::Node,
-    names: &NodeNames,
-    name: &str,
-    qos: QosProfile,
-) -> Result<ros2_client::dds::Subscription<M>, NodeError> {
-    let topic = node
-        .create_topic(&resolved(names, name)?, type_name::<M>(), &qos)
-        .map_err(dds_error(name))?;
-    node.create_subscription::<M>(&topic, Some(qos))
-        .map_err(dds_error(name))
-}
-
-/// The distances and their markers, published together: after a joint state, and after a map
-/// update with the last one.
-struct Outputs {
-    distances: ros2_client::dds::Publisher<DistanceArray>,
-    markers: ros2_client::dds::Publisher<MarkerArray>,
-    marker_period: Option<Duration>,
-    last_markers: Option<Instant>,
+/// The node's state and its handlers.
+pub struct Node<O> {
+    tracker: Tracker,
+    clock: SystemClock,
+    outputs: O,
+    log: Logger,
+    sensing: Option<SensingLink>,
     world_frame: String,
+    joint_state_timeout: f64,
+    marker_period_ns: Option<i64>,
+    last_markers_ns: Option<i64>,
+    /// When the last joint state used arrived: the latency of a map update's answer counts from it.
+    last_since: Option<Since>,
+    /// +1 on every ~/clear_map: a map update made before it is stale.
+    generation: u64,
     /// The node's latencies since the last diagnostics report, s.
     latencies: Vec<f64>,
+    dropped_at_last_report: u64,
+    started_ns: i64,
+    name: String,
+    hardware_id: String,
 }
 
-impl Outputs {
-    /// Computes and publishes the distances at the last known positions, stamped `stamp`;
-    /// `since` is when what they answer arrived (wall ns from DDS, or an instant).
-    fn publish(&mut self, tracker: &mut Tracker, stamp: Time, since: Since, log: &mut Logger) {
-        let header = Header {
-            stamp,
-            frame_id: self.world_frame.clone(),
-        };
-        let (mut message, placed, report) = tracker.distances(header);
-        message.latency = match since {
-            Since::Wall(at) => (wall_nanos() - at).max(0) as f64 * 1e-9,
-            Since::Instant(at) => at.elapsed().as_secs_f64(),
-        };
-        let marker_header = message.header.clone();
-        self.latencies.push(message.latency);
-        match self.distances.publish(message) {
-            Ok(()) => tracker.counters.distances_published += 1,
-            Err(e) => {
-                tracker.counters.distances_not_sent += 1;
-                log.throttled(
-                    "publish",
-                    LogLevel::Error,
-                    &format!("distances: could not publish: {e}"),
-                );
+impl<O: Outputs> Node<O> {
+    /// A node around `tracker`, publishing to `outputs`, logging to `log`.
+    pub fn new(
+        tracker: Tracker,
+        config: &Config,
+        clock: SystemClock,
+        outputs: O,
+        log: Logger,
+        name: String,
+    ) -> Self {
+        let robot = tracker.robot();
+        let hardware_id = format!("{} {}", robot.brand, robot.model);
+        let marker_rate = config.node.marker_rate;
+        Self {
+            clock,
+            outputs,
+            log,
+            sensing: None,
+            world_frame: config.robot.world_frame.clone(),
+            joint_state_timeout: config.node.joint_state_timeout,
+            marker_period_ns: (marker_rate > 0.0).then(|| (1e9 / marker_rate).min(1e15) as i64),
+            last_markers_ns: None,
+            last_since: None,
+            generation: 0,
+            latencies: Vec::new(),
+            dropped_at_last_report: 0,
+            started_ns: clock.now().steady_ns,
+            name,
+            hardware_id,
+            tracker,
+        }
+    }
+
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    pub fn log(&mut self, level: LogLevel, text: &str) {
+        self.log.log(level, text);
+    }
+
+    /// Joint states taken at once: each checked and applied in order, the distances computed
+    /// once, at the positions of the last one used, stamped with its stamp.
+    pub fn on_joint_states(&mut self, batch: Vec<JointSample>) {
+        let arrival = self.clock.now();
+        let mut newest: Option<(Time, Option<i64>)> = None;
+        let mut used = 0u64;
+        for sample in batch {
+            if let Some((publisher, sequence)) = &sample.publisher {
+                self.tracker.note_sequence(publisher, *sequence);
+            }
+            let state = match sample.state {
+                Ok(state) => state,
+                Err(e) => {
+                    self.tracker.undecodable();
+                    self.log.throttled(
+                        "undecodable",
+                        LogLevel::Warn,
+                        &format!("joint_states: a message could not be read, dropped: {e}"),
+                    );
+                    continue;
+                }
+            };
+            match self.tracker.joint_state(&state.input(), arrival) {
+                Ok(accepted) => {
+                    used += 1;
+                    newest = Some((state.header.stamp, sample.received_ns));
+                    if !accepted.ignored.is_empty() {
+                        self.log.throttled("unknown_joints", LogLevel::Warn, &format!(
+                            "joint_states: names that are not movable joints of the robot ignored: {}",
+                            name_list(&accepted.ignored)));
+                    }
+                    for warning in &accepted.warnings {
+                        self.log.throttled(
+                            "joint_warning",
+                            LogLevel::Warn,
+                            &format!("joint_states: {warning}"),
+                        );
+                    }
+                }
+                Err(rejection) => self.log.throttled(
+                    rejection.kind(),
+                    LogLevel::Warn,
+                    &format!("joint_states: message dropped: {rejection}"),
+                ),
             }
         }
-        if let Some(period) = self.marker_period {
-            if self.last_markers.is_none_or(|t| t.elapsed() >= period) {
-                self.last_markers = Some(Instant::now());
-                let array = tracker.markers(&marker_header, &placed, &report);
-                if let Err(e) = self.markers.publish(array) {
-                    log.throttled(
+        let Some((stamp, received_ns)) = newest else {
+            return;
+        };
+        let since = received_ns.map_or(Since::Steady(arrival.steady_ns), Since::Wall);
+        self.last_since = Some(since);
+        let distances = self.tracker.answer(used, stamp.nanos());
+        self.publish(&distances, since);
+    }
+
+    /// A new map from the sensing thread: current from now on, and answered with the last joint
+    /// state's positions (a robot that stands still sees what arrived).
+    pub fn on_map_update(&mut self, update: MapUpdate) {
+        if update.generation != self.generation {
+            return;
+        }
+        let (replaced, answer) = self.tracker.map_changed(update.map, self.clock.now());
+        if let Some(link) = &self.sensing {
+            let _ = link.recycle.try_send(replaced);
+        }
+        if let (Some(distances), Some(since)) = (answer, self.last_since) {
+            self.publish(&distances, since);
+        }
+        self.tracker
+            .cloud_answered(update.cloud_arrived_ns, self.clock.now());
+    }
+
+    /// `~/save_map`: the map to write, or the answer when it cannot be (one save at a time:
+    /// requests cannot pile up threads or race on a file).
+    pub fn on_save(
+        &mut self,
+        request: SaveMapRequest,
+        saving: bool,
+    ) -> Result<(String, Arc<OccupancyMap>), SaveMapResponse> {
+        if saving {
+            return Err(SaveMapResponse {
+                success: false,
+                message: format!("'{}': another save is in progress, try again", request.path),
+            });
+        }
+        Ok((request.path, self.tracker.map().map.clone()))
+    }
+
+    /// A save ended.
+    pub fn on_saved(&mut self, response: &SaveMapResponse) {
+        let level = if response.success {
+            LogLevel::Info
+        } else {
+            LogLevel::Warn
+        };
+        self.log
+            .log(level, &format!("~/save_map: {}", response.message));
+    }
+
+    /// `~/clear_map`: every cell forgotten, here and in the sensing thread.
+    pub fn on_clear(&mut self) {
+        self.generation += 1;
+        if let Some(link) = &self.sensing {
+            let _ = link.commands.try_send(Command::Clear {
+                generation: self.generation,
+            });
+        }
+        let now = self.clock.now();
+        match self.tracker.clear_map(now) {
+            Ok(()) => {
+                let text = format!(
+                    "~/clear_map: map cleared, revision {}: NO_MAP until it has data again",
+                    self.tracker.map().revision
+                );
+                self.log.log(LogLevel::Info, &text);
+            }
+            Err(e) => self.log.log(LogLevel::Error, &format!("~/clear_map: {e}")),
+        }
+    }
+
+    /// Once a second: the node's health on /diagnostics.
+    pub fn on_tick(&mut self) {
+        let now = self.clock.now();
+        let clouds = self
+            .sensing
+            .as_ref()
+            .and_then(|link| link.stats.lock().ok().map(|s| *s));
+        let status = diagnostics::status(
+            &diagnostics::Report {
+                tracker: &self.tracker,
+                joint_state_timeout: self.joint_state_timeout,
+                latencies: &self.latencies,
+                clouds,
+                dropped_before: self.dropped_at_last_report,
+                started_ns: self.started_ns,
+                node: &self.name,
+                hardware_id: &self.hardware_id,
+            },
+            now,
+        );
+        self.dropped_at_last_report = self.tracker.counters().joint_states_dropped;
+        self.latencies.clear();
+        let array = DiagnosticArray {
+            header: Header {
+                stamp: Time::from_nanos(now.stamp_ns),
+                frame_id: String::new(),
+            },
+            status: vec![status],
+        };
+        if let Err(e) = self.outputs.diagnostics(array) {
+            self.log.throttled(
+                "diagnostics",
+                LogLevel::Warn,
+                &format!("/diagnostics: could not publish: {e}"),
+            );
+        }
+    }
+
+    /// DDS can no longer carry anything: told, and the node stops with the error.
+    pub fn on_dds_failure(&mut self) -> NodeError {
+        let message = "RustDDS's threads have ended (they end when a wait of theirs is \
+            interrupted, as after SIGSTOP and SIGCONT): the node can neither hear nor be heard, \
+            so it exits";
+        self.log.log(LogLevel::Fatal, message);
+        NodeError::Dds(message.into())
+    }
+
+    /// Publishes `distances` (and their markers, at most at the marker rate); `since` is when
+    /// what they answer arrived.
+    fn publish(&mut self, distances: &Distances, since: Since) {
+        let mut message = DistanceArray::new(
+            distances,
+            self.tracker.robot().cylinders(),
+            &self.world_frame,
+        );
+        let now = self.clock.now();
+        message.latency = match since {
+            Since::Wall(at) => (wall_nanos() - at).max(0) as f64 * 1e-9,
+            Since::Steady(at) => now.seconds_since(at),
+        };
+        let header = message.header.clone();
+        self.latencies.push(message.latency);
+        let sent = self.outputs.distances(message);
+        self.tracker.published(sent.is_ok());
+        if let Err(e) = sent {
+            self.log.throttled(
+                "publish",
+                LogLevel::Error,
+                &format!("distances: could not publish: {e}"),
+            );
+        }
+        if let Some(period) = self.marker_period_ns {
+            if self
+                .last_markers_ns
+                .is_none_or(|t| now.steady_ns.saturating_sub(t) >= period)
+            {
+                self.last_markers_ns = Some(now.steady_ns);
+                if let Err(e) = self.outputs.markers(MarkerArray::new(distances, &header)) {
+                    self.log.throttled(
                         "markers",
                         LogLevel::Warn,
                         &format!("distance_markers: could not publish: {e}"),
@@ -332,29 +362,32 @@ impl Outputs {
     }
 }
 
-#[derive(Clone, Copy)]
-enum Since {
-    Wall(i64),
-    Instant(Instant),
+/// The node's publishers.
+struct Publishers {
+    distances: ros2_client::dds::Publisher<DistanceArray>,
+    markers: ros2_client::dds::Publisher<MarkerArray>,
+    diagnostics: ros2_client::dds::Publisher<DiagnosticArray>,
 }
 
-/// The node's end of the sensing thread.
-struct SensingLink {
-    commands: smol::channel::Sender<Command>,
-    /// The maps replaced, back to the sensing thread: it reuses or frees them, off this loop.
-    recycle: smol::channel::Sender<Arc<OccupancyMap>>,
-    joints: Arc<Mutex<JointHistory>>,
-    stats: Arc<Mutex<CloudStats>>,
-    thread: std::thread::JoinHandle<()>,
+impl Outputs for Publishers {
+    fn distances(&mut self, message: DistanceArray) -> Result<(), String> {
+        self.distances.publish(message).map_err(|e| e.to_string())
+    }
+    fn markers(&mut self, message: MarkerArray) -> Result<(), String> {
+        self.markers.publish(message).map_err(|e| e.to_string())
+    }
+    fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String> {
+        self.diagnostics.publish(message).map_err(|e| e.to_string())
+    }
 }
 
 /// Subscribes the cloud topics and TF and starts the sensing thread (none without cloud topics).
-#[allow(clippy::too_many_arguments)]
 fn start_sensing(
     node: &mut ros2_client::dds::Node,
     names: &NodeNames,
     config: &Config,
     tracker: &Tracker,
+    clock: SystemClock,
     updates: smol::channel::Sender<MapUpdate>,
     warnings: smol::channel::Sender<(&'static str, String)>,
 ) -> Result<Option<SensingLink>, NodeError> {
@@ -381,18 +414,17 @@ fn start_sensing(
         reliable(1000).durability(Durability::TransientLocal),
     )?;
     let occupied_voxels = publisher::<PointCloud2>(node, names, "occupied_voxels", reliable(1))?;
-    let mut map = tracker
-        .map_to_build_on()
-        .map_err(|e| NodeError::Tracker(e.into()))?;
+    let mut map = tracker.map_to_build_on();
     map.set_insert_threads(config.clouds.threads);
     let (commands, command_receiver) = smol::channel::unbounded();
     let (recycle, recycled) = smol::channel::bounded(4);
-    let joints = Arc::new(Mutex::new(JointHistory::default()));
     let stats = Arc::new(Mutex::new(CloudStats::default()));
     let sensing = Sensing {
-        integrator: CloudIntegrator::new(config, tracker.robot().clone()),
-        map,
-        joints: joints.clone(),
+        updater: MapUpdater::new(config.cloud_integrator(tracker.robot().clone()), map),
+        clock,
+        world_frame: config.robot.world_frame.clone(),
+        occupied_voxels_rate: config.clouds.occupied_voxels_rate,
+        joints: tracker.joint_history(),
         stats: stats.clone(),
         updates,
         recycled,
@@ -412,7 +444,6 @@ fn start_sensing(
     Ok(Some(SensingLink {
         commands,
         recycle,
-        joints,
         stats,
         thread,
     }))
@@ -425,36 +456,29 @@ pub fn run(
     shutdown: smol::channel::Receiver<()>,
 ) -> Result<(), NodeError> {
     let names = &settings.names;
-    let (mut tracker, map_warnings) = Tracker::load(config)?;
+    let clock = SystemClock::default();
+    let (tracker, map_warnings) = config.tracker(clock.now())?;
 
     let context = settings.dds.context()?;
-    let mut node = new_node(&context, names, settings.rosout_logs)?;
-    let mut log = Logger {
-        rosout: settings.rosout_logs.then(|| node.logging_handle()),
-        name: names.fully_qualified(),
-        level: settings.log_level,
-        stdout: settings.stdout_logs,
-        throttled: HashMap::new(),
-    };
-    for warning in &map_warnings {
-        log.log(LogLevel::Warn, &format!("map: {warning}"));
-    }
+    let mut ros_node = dds::new_node(&context, names, settings.rosout_logs)?;
+    let sink = Logger::node_sink(
+        names.fully_qualified(),
+        settings.stdout_logs,
+        settings.rosout_logs.then(|| ros_node.logging_handle()),
+    );
+    let log = Logger::new(sink, settings.log_level);
 
     // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
     let joint_states = subscription::<JointState>(
-        &mut node,
+        &mut ros_node,
         names,
         "joint_states",
         qos(Reliability::BestEffort, 100),
     )?;
-    let mut outputs = Outputs {
-        distances: publisher(&mut node, names, "distances", reliable(10))?,
-        markers: publisher(&mut node, names, "distance_markers", reliable(1))?,
-        marker_period: (config.node.marker_rate > 0.0)
-            .then(|| Duration::from_secs_f64((1.0 / config.node.marker_rate).min(1e6))),
-        last_markers: None,
-        world_frame: config.robot.world_frame.clone(),
-        latencies: Vec::new(),
+    let outputs = Publishers {
+        distances: publisher(&mut ros_node, names, "distances", reliable(10))?,
+        markers: publisher(&mut ros_node, names, "distance_markers", reliable(1))?,
+        diagnostics: publisher(&mut ros_node, names, "/diagnostics", reliable(10))?,
     };
     let (update_sender, map_updates) = smol::channel::bounded(1);
     let (warning_sender, sensing_warnings) = smol::channel::bounded(64);
@@ -463,67 +487,68 @@ pub fn run(
     // spawned from here it keeps the default one, not the sensing thread's idle policy.
     smol::block_on(std::future::ready(()));
     let sensing = start_sensing(
-        &mut node,
+        &mut ros_node,
         names,
         config,
         &tracker,
-        update_sender.clone(),
-        warning_sender.clone(),
+        clock,
+        update_sender,
+        warning_sender,
     )?;
-    let diagnostics = publisher::<DiagnosticArray>(&mut node, names, "/diagnostics", reliable(10))?;
+    let mut node = Node::new(tracker, config, clock, outputs, log, names.node.clone());
+    node.sensing = sensing;
+    for warning in &map_warnings {
+        node.log(LogLevel::Warn, &format!("map: {warning}"));
+    }
 
     let mapping = match config.node.service_mapping {
-        RequestReplyMapping::FastRtps => ServiceMapping::Enhanced,
-        RequestReplyMapping::CycloneDds => ServiceMapping::Cyclone,
+        RequestReplyMapping::FastRtps => ros2_client::dds::ServiceMapping::Enhanced,
+        RequestReplyMapping::CycloneDds => ros2_client::dds::ServiceMapping::Cyclone,
     };
-    let save_map = node
+    let save_map = ros_node
         .create_server::<SaveMapRequest, SaveMapResponse>(
             mapping,
-            &resolved(names, "~/save_map")?,
+            &dds::resolved(names, "~/save_map")?,
             &ServiceTypeName::new("odt_msgs", "SaveMap"),
             reliable(10),
             reliable(10),
         )
-        .map_err(dds_error("service ~/save_map"))?;
-    let clear_map = node
+        .map_err(dds::dds_error("service ~/save_map"))?;
+    let clear_map = ros_node
         .create_server::<Empty, Empty>(
             mapping,
-            &resolved(names, "~/clear_map")?,
+            &dds::resolved(names, "~/clear_map")?,
             &ServiceTypeName::new("std_srvs", "Empty"),
             reliable(10),
             reliable(10),
         )
-        .map_err(dds_error("service ~/clear_map"))?;
+        .map_err(dds::dds_error("service ~/clear_map"))?;
 
-    let watch_dds = dds_threads() == DDS_THREADS;
-    spin(&mut node)?;
+    let watch_dds = dds_threads() == dds::DDS_THREADS;
+    dds::spin(&mut ros_node)?;
 
-    let robot = tracker.robot();
-    log.log(
-        LogLevel::Info,
-        &format!(
-            "tracking {} cylinders of {} {} in frame '{}' on DDS domain {}{}; map revision {}",
-            robot.cylinders().len(),
-            robot.brand,
-            robot.model,
-            robot.world_frame,
-            settings.dds.domain_id,
-            if settings.dds.localhost_only {
-                " (localhost only)"
-            } else {
-                ""
-            },
-            tracker.map().map_or(0, |m| m.revision),
-        ),
+    let robot = node.tracker().robot();
+    let started = format!(
+        "tracking {} cylinders of {} {} in frame '{}' on DDS domain {}{}; map revision {}",
+        robot.cylinders().len(),
+        robot.brand,
+        robot.model,
+        robot.world_frame,
+        settings.dds.domain_id,
+        if settings.dds.localhost_only {
+            " (localhost only)"
+        } else {
+            ""
+        },
+        node.tracker().map().revision,
     );
-    let hardware_id = format!("{} {}", robot.brand, robot.model);
-    let started = Instant::now();
-    let mut dropped_at_last_report = 0;
-    // The last joint state used: the stamp of the distances a map update publishes.
-    let mut last_used: Option<(Time, Since)> = None;
-    // +1 on every ~/clear_map: a map update made before it is stale.
-    let mut generation = 0;
+    node.log(LogLevel::Info, &started);
 
+    let reply = |node: &mut Node<Publishers>, service: &str, sent: Result<(), String>| {
+        if let Err(e) = sent {
+            node.log(LogLevel::Warn, &format!("{service}: could not reply: {e}"));
+        }
+    };
     let outcome = smol::block_on(async {
         let mut joint_stream = std::pin::pin!(joint_states.async_stream());
         let mut save_requests = std::pin::pin!(save_map.receive_request_stream());
@@ -533,422 +558,90 @@ pub fn run(
         let outcome = loop {
             futures::select! {
                 first = joint_stream.select_next_some() => {
-                    let arrival = Instant::now();
-                    let mut batch = vec![first];
+                    let mut batch = vec![joint_sample(first)];
                     while batch.len() < MAX_BATCH {
                         match joint_states.take() {
-                            Ok(Some(sample)) => batch.push(Ok(sample)),
+                            Ok(Some(sample)) => batch.push(joint_sample::<ros2_client::ReadError>(Ok(sample))),
                             Ok(None) => break,
-                            Err(e) => batch.push(Err(e)),
+                            Err(e) => batch.push(joint_sample(Err(e))),
                         }
                     }
-                    let mut newest: Option<Header> = None;
-                    // When DDS received the newest used sample: its wait in the queue counts.
-                    let mut received: Option<i64> = None;
-                    let mut used = 0u64;
-                    for sample in batch {
-                        let (state, received_at) = match sample {
-                            Ok((state, info)) => {
-                                tracker.note_sequence(
-                                    info.publisher_gid().as_bytes(),
-                                    info.sequence_number(),
-                                );
-                                (state, info.received_timestamp().map(|t| t.to_nanos()))
-                            }
-                            Err(e) => {
-                                tracker.count_undecodable();
-                                log.throttled("undecodable", LogLevel::Warn,
-                                    &format!("joint_states: a message could not be read, dropped: {e}"));
-                                continue;
-                            }
-                        };
-                        match tracker.apply(&state) {
-                            Ok(accepted) => {
-                                used += 1;
-                                newest = Some(state.header);
-                                received = received_at;
-                                if !accepted.ignored.is_empty() {
-                                    log.throttled("unknown_joints", LogLevel::Warn, &format!(
-                                        "joint_states: names that are not movable joints of the robot ignored: {}",
-                                        super::tracker::name_list(&accepted.ignored)));
-                                }
-                                for warning in &accepted.warnings {
-                                    log.throttled("joint_warning", LogLevel::Warn,
-                                        &format!("joint_states: {warning}"));
-                                }
-                            }
-                            Err(rejection) => log.throttled(rejection.kind(), LogLevel::Warn,
-                                &format!("joint_states: message dropped: {rejection}")),
-                        }
-                    }
-                    let Some(header) = newest else { continue };
-                    tracker.counters.joint_states_skipped += used - 1;
-                    if let Some(link) = &sensing {
-                        if let Ok(mut history) = link.joints.lock() {
-                            history.push(header.stamp.nanos(), tracker.positions().clone());
-                        }
-                    }
-                    let since = received.map_or(Since::Instant(arrival), Since::Wall);
-                    last_used = Some((header.stamp, since));
-                    outputs.publish(&mut tracker, header.stamp, since, &mut log);
+                    node.on_joint_states(batch);
                 }
                 update = map_updates.recv().fuse() => {
-                    let Ok(update) = update else { continue };
-                    if update.generation != generation {
-                        continue;
+                    if let Ok(update) = update {
+                        node.on_map_update(update);
                     }
-                    let replaced = tracker.replace_map(update.map);
-                    if let (Some(link), Some(old)) = (&sensing, replaced) {
-                        let _ = link.recycle.try_send(old);
-                    }
-                    // A robot that stands still sees what arrived: the distances at the last
-                    // positions, on the new map.
-                    if let Some((stamp, since)) = last_used {
-                        outputs.publish(&mut tracker, stamp, since, &mut log);
-                    }
-                    tracker.last_cloud_to_distance = Some(update.cloud_arrived.elapsed().as_secs_f64());
                 }
                 warning = sensing_warnings.recv().fuse() => {
                     if let Ok((kind, text)) = warning {
-                        log.throttled(kind, LogLevel::Warn, &text);
+                        node.log.throttled(kind, LogLevel::Warn, &text);
                     }
                 }
                 request = save_requests.select_next_some() => match request {
-                    // One save at a time: requests cannot pile up threads or race on a file.
-                    Ok((id, request)) if !pending_saves.is_empty() => {
-                        let busy = SaveMapResponse {
-                            success: false,
-                            message: format!("'{}': another save is in progress, try again", request.path),
-                        };
-                        if let Err(e) = save_map.send_response(id, busy) {
-                            log.log(LogLevel::Warn, &format!("~/save_map: could not reply: {e:?}"));
-                        }
-                    }
-                    Ok((id, request)) => {
-                        let map = tracker.map().map(|m| m.map.clone());
-                        pending_saves.push(save(id, request, map).boxed());
-                    }
-                    Err(e) => log.throttled("save_request", LogLevel::Warn,
+                    Ok((id, request)) => match node.on_save(request, !pending_saves.is_empty()) {
+                        Ok((path, map)) => pending_saves.push(save(path, map).map(move |r| (id, r)).boxed()),
+                        Err(busy) => reply(&mut node, "~/save_map", save_map.send_response(id, busy).map_err(|e| format!("{e:?}"))),
+                    },
+                    Err(e) => node.log.throttled("save_request", LogLevel::Warn,
                         &format!("~/save_map: a request could not be read: {e}")),
                 },
                 saved = pending_saves.select_next_some() => {
                     let (id, response): (RmwRequestId, SaveMapResponse) = saved;
-                    log.log(if response.success { LogLevel::Info } else { LogLevel::Warn },
-                        &format!("~/save_map: {}", response.message));
-                    if let Err(e) = save_map.send_response(id, response) {
-                        log.log(LogLevel::Warn, &format!("~/save_map: could not reply: {e:?}"));
-                    }
+                    node.on_saved(&response);
+                    reply(&mut node, "~/save_map", save_map.send_response(id, response).map_err(|e| format!("{e:?}")));
                 }
                 request = clear_requests.select_next_some() => match request {
                     Ok((id, _)) => {
-                        generation += 1;
-                        if let Some(link) = &sensing {
-                            let _ = link.commands.try_send(Command::Clear { generation });
-                        }
-                        match tracker.clear_map() {
-                            Ok(()) => log.log(LogLevel::Info, &format!(
-                                "~/clear_map: map cleared, revision {}: NO_MAP until it has data again",
-                                tracker.map().map_or(0, |m| m.revision))),
-                            Err(e) => log.log(LogLevel::Error, &format!("~/clear_map: {e}")),
-                        }
-                        if let Err(e) = clear_map.send_response(id, Empty::default()) {
-                            log.log(LogLevel::Warn, &format!("~/clear_map: could not reply: {e:?}"));
-                        }
+                        node.on_clear();
+                        reply(&mut node, "~/clear_map", clear_map.send_response(id, Empty::default()).map_err(|e| format!("{e:?}")));
                     }
-                    Err(e) => log.throttled("clear_request", LogLevel::Warn,
+                    Err(e) => node.log.throttled("clear_request", LogLevel::Warn,
                         &format!("~/clear_map: a request could not be read: {e}")),
                 },
                 _ = diagnostics_timer.next().fuse() => {
-                    if watch_dds && dds_threads() < DDS_THREADS {
-                        let message = "RustDDS's threads have ended (they end when a wait of \
-                            theirs is interrupted, as after SIGSTOP and SIGCONT): the node can \
-                            neither hear nor be heard, so it exits";
-                        log.log(LogLevel::Fatal, message);
-                        break Err(NodeError::Dds(message.into()));
+                    if watch_dds && dds_threads() < dds::DDS_THREADS {
+                        break Err(node.on_dds_failure());
                     }
-                    let clouds = sensing.as_ref().and_then(|link| link.stats.lock().ok().map(|s| *s));
-                    let status = diagnostic_status(&tracker, config, &outputs.latencies, clouds,
-                        dropped_at_last_report, started, &names.node, &hardware_id);
-                    dropped_at_last_report = tracker.counters.joint_states_dropped;
-                    outputs.latencies.clear();
-                    let array = DiagnosticArray {
-                        header: Header { stamp: Time::now(), frame_id: String::new() },
-                        status: vec![status],
-                    };
-                    if let Err(e) = diagnostics.publish(array) {
-                        log.throttled("diagnostics", LogLevel::Warn,
-                            &format!("/diagnostics: could not publish: {e}"));
-                    }
+                    node.on_tick();
                 }
                 _ = shutdown.recv().fuse() => break Ok(()),
             }
         };
         // A save in flight finishes (its file whole) and is answered before the node goes.
         while let Some((id, response)) = pending_saves.next().await {
-            log.log(LogLevel::Info, &format!("~/save_map: {}", response.message));
+            node.on_saved(&response);
             let _ = save_map.send_response(id, response);
         }
         outcome
     });
-    log.log(LogLevel::Info, "shutting down");
-    if let Some(link) = sensing {
+    node.log(LogLevel::Info, "shutting down");
+    if let Some(link) = node.sensing.take() {
         // Closing its command channel ends the sensing thread after the cloud in hand.
         drop(link.commands);
         let _ = link.thread.join();
     }
-    node.stop_spinner();
+    ros_node.stop_spinner();
     outcome
 }
 
-/// RustDDS's threads: its discovery and its participant's event loop.
-const DDS_THREADS: usize = 2;
-
-/// How many of this process's threads are RustDDS's (by the names it gives them, as Linux keeps
-/// their first 15 bytes); 0 where that cannot be read.
-fn dds_threads() -> usize {
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
-        return 0;
-    };
-    tasks
-        .filter_map(|task| task.ok())
-        .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
-        .filter(|name| name.starts_with("RustDDS"))
-        .count()
-}
-
-/// Writes the map for `~/save_map` off the node's loop: distances go on meanwhile.
-async fn save(
-    id: RmwRequestId,
-    request: SaveMapRequest,
-    map: Option<std::sync::Arc<crate::map::OccupancyMap>>,
-) -> (RmwRequestId, SaveMapResponse) {
-    let path = PathBuf::from(&request.path);
-    let failure = |message: String| SaveMapResponse {
-        success: false,
-        message,
-    };
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    let response = match (map, extension.as_deref()) {
-        (None, _) => failure("there is no map to save".into()),
-        (Some(map), Some("bt" | "ot")) => {
-            let target = path.clone();
-            match smol::unblock(move || map.write_file(&target)).await {
-                Ok(()) => SaveMapResponse {
-                    success: true,
-                    message: format!("map written to {}", path.display()),
-                },
-                Err(e) => failure(e.to_string()),
-            }
-        }
-        _ => failure(format!(
-            "'{}': the path must end in .bt (occupied/free) or .ot (with log-odds)",
-            request.path
-        )),
-    };
-    (id, response)
-}
-
-/// The node's health for /diagnostics: ERROR when no distance can be computed, WARN when joint
-/// states are late or dropped or some cylinders have no pose, OK otherwise.
-#[allow(clippy::too_many_arguments)]
-fn diagnostic_status(
-    tracker: &Tracker,
-    config: &Config,
-    latencies: &[f64],
-    clouds: Option<CloudStats>,
-    dropped_before: u64,
-    started: Instant,
-    node: &str,
-    hardware_id: &str,
-) -> DiagnosticStatus {
-    let counters = tracker.counters;
-    let joint_age = tracker.last_joint_state.map(|t| t.elapsed().as_secs_f64());
-    let map = tracker.map();
-    let without_pose = tracker.cylinders_without_pose();
-    let cylinders = tracker.robot().cylinders().len();
-    let timeout = config.node.joint_state_timeout;
-    let mut problems: Vec<(u8, String)> = Vec::new();
-    if !map.is_some_and(|m| m.known) {
-        problems.push((
-            DiagnosticStatus::ERROR,
-            "no map: every distance is NO_MAP".into(),
-        ));
-    }
-    match joint_age {
-        None if started.elapsed().as_secs_f64() > timeout => {
-            problems.push((DiagnosticStatus::WARN, "no joint state received yet".into()))
-        }
-        Some(age) if age > timeout => problems.push((
-            DiagnosticStatus::WARN,
-            format!("no joint state for {age:.2} s (timeout {timeout} s)"),
-        )),
-        _ => {}
-    }
-    if joint_age.is_some() && without_pose == cylinders && cylinders > 0 {
-        problems.push((
-            DiagnosticStatus::ERROR,
-            "no cylinder has a pose: the joint states name none of their joints".into(),
-        ));
-    } else if joint_age.is_some() && without_pose > 0 {
-        problems.push((
-            DiagnosticStatus::WARN,
-            format!("{without_pose} of {cylinders} cylinders have no pose (NO_POSE)"),
-        ));
-    }
-    if counters.joint_states_dropped > dropped_before {
-        problems.push((
-            DiagnosticStatus::WARN,
-            format!(
-                "{} joint states dropped in the last period",
-                counters.joint_states_dropped - dropped_before
-            ),
-        ));
-    }
-    let level = problems
-        .iter()
-        .map(|(l, _)| *l)
-        .max()
-        .unwrap_or(DiagnosticStatus::OK);
-    let message = if problems.is_empty() {
-        "tracking".to_string()
-    } else {
-        problems
-            .iter()
-            .map(|(_, m)| m.as_str())
-            .collect::<Vec<_>>()
-            .join("; ")
-    };
-    let seconds = |v: Option<f64>| v.map_or("never".to_string(), |s| format!("{s:.6}"));
-    let max_latency = latencies
-        .iter()
-        .copied()
-        .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))));
-    let values = [
-        ("joint_state_age_s", seconds(joint_age)),
-        (
-            "map_age_s",
-            seconds(map.map(|m| m.updated.elapsed().as_secs_f64())),
-        ),
-        ("map_revision", map.map_or(0, |m| m.revision).to_string()),
-        (
-            "joint_states_received",
-            counters.joint_states_received.to_string(),
-        ),
-        (
-            "joint_states_dropped",
-            counters.joint_states_dropped.to_string(),
-        ),
-        (
-            "joint_states_skipped",
-            counters.joint_states_skipped.to_string(),
-        ),
-        ("joint_states_lost", counters.joint_states_lost.to_string()),
-        (
-            "joint_states_with_unknown_names",
-            counters.joint_states_with_unknown_names.to_string(),
-        ),
-        (
-            "distances_published",
-            counters.distances_published.to_string(),
-        ),
-        (
-            "distances_not_sent",
-            counters.distances_not_sent.to_string(),
-        ),
-        ("distances_in_last_period", latencies.len().to_string()),
-        ("max_latency_in_last_period_s", seconds(max_latency)),
-        ("cylinders_without_pose", without_pose.to_string()),
-        (
-            "last_cloud_to_distance_s",
-            seconds(tracker.last_cloud_to_distance),
-        ),
-    ]
-    .into_iter()
-    .chain(clouds.into_iter().flat_map(|c| {
-        [
-            ("clouds_received", c.received.to_string()),
-            ("clouds_integrated", c.integrated.to_string()),
-            ("clouds_skipped", c.skipped.to_string()),
-            ("clouds_dropped", c.dropped.to_string()),
-            ("clouds_without_transform", c.without_transform.to_string()),
-            (
-                "clouds_without_joint_state",
-                c.without_joint_state.to_string(),
-            ),
-            (
-                "last_cloud_integration_s",
-                format!("{:.6}", c.last_integration),
-            ),
-            ("last_cloud_points", c.last_points.to_string()),
-            ("bad_transforms", c.bad_transforms.to_string()),
-        ]
-    }))
-    .map(|(key, value)| KeyValue {
-        key: key.into(),
-        value,
-    })
-    .collect();
-    DiagnosticStatus {
-        level,
-        name: format!("{node}: distance tracker"),
-        message,
-        hardware_id: hardware_id.into(),
-        values,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn settings(vars: &[(&str, &str)]) -> Result<DdsSettings, NodeError> {
-        DdsSettings::from_environment(|name| {
-            vars.iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, v)| v.to_string())
-        })
-    }
-
-    #[test]
-    fn the_ros_environment_sets_domain_and_range() {
-        let local = |domain_id, localhost_only| DdsSettings {
-            domain_id,
-            localhost_only,
-        };
-        assert_eq!(settings(&[]).unwrap(), local(0, false));
-        assert_eq!(
-            settings(&[("ROS_DOMAIN_ID", " 42 ")]).unwrap(),
-            local(42, false)
-        );
-        assert_eq!(settings(&[("ROS_DOMAIN_ID", "")]).unwrap(), local(0, false));
-        assert_eq!(
-            settings(&[("ROS_LOCALHOST_ONLY", "1")]).unwrap(),
-            local(0, true)
-        );
-        assert_eq!(
-            settings(&[("ROS_LOCALHOST_ONLY", "0")]).unwrap(),
-            local(0, false)
-        );
-        for range in ["LOCALHOST", "localhost", "OFF"] {
-            let got = settings(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", range)]).unwrap();
-            assert_eq!(got, local(0, true), "{range}");
-        }
-        for range in ["SUBNET", "SYSTEM_DEFAULT", ""] {
-            let got = settings(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", range)]).unwrap();
-            assert_eq!(got, local(0, false), "{range}");
-        }
-        for (name, value) in [
-            ("ROS_DOMAIN_ID", "233"),
-            ("ROS_DOMAIN_ID", "-1"),
-            ("ROS_DOMAIN_ID", "seven"),
-            ("ROS_LOCALHOST_ONLY", "yes"),
-            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "GALAXY"),
-        ] {
-            let error = settings(&[(name, value)]).unwrap_err().to_string();
-            assert!(error.contains(name) && error.contains(value), "{error}");
-        }
+/// A joint state from the subscription, as the node's handler takes it.
+fn joint_sample<E: std::fmt::Display>(
+    sample: Result<(JointState, ros2_client::MessageInfo), E>,
+) -> JointSample {
+    match sample {
+        Ok((state, info)) => JointSample {
+            state: Ok(state),
+            publisher: Some((
+                info.publisher_gid().as_bytes().to_vec(),
+                info.sequence_number(),
+            )),
+            received_ns: info.received_timestamp().map(|t| t.to_nanos()),
+        },
+        Err(e) => JointSample {
+            state: Err(e.to_string()),
+            publisher: None,
+            received_ns: None,
+        },
     }
 }

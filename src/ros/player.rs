@@ -9,9 +9,10 @@ use futures::{FutureExt, StreamExt};
 
 use crate::robot::JointTrajectory;
 
+use super::dds::{new_node, publisher, reliable, spin, subscription, DdsSettings};
 use super::msg::{DistanceArray, Header, JointState, Time};
 use super::names::{NodeNames, RosArgs};
-use super::node::{new_node, publisher, reliable, spin, subscription, DdsSettings, NodeError};
+use super::NodeError;
 
 /// How the trajectory is played.
 #[derive(Clone, Copy, Debug)]

@@ -92,9 +92,9 @@ pub fn enclosing_points(points: &[Point3<f64>], padding: f64) -> Option<Enclosin
             (lo.min(p.z), hi.max(p.z))
         });
     let across: Vec<Point2<f64>> = local.iter().map(|p| Point2::new(p.x, p.y)).collect();
-    let centre = smallest_enclosing_circle(&across);
+    let center = smallest_enclosing_circle(&across);
     let geometry_from_cylinder =
-        frame * Isometry3::translation(centre.x, centre.y, 0.5 * (z_min + z_max));
+        frame * Isometry3::translation(center.x, center.y, 0.5 * (z_min + z_max));
 
     // Measure the final frame rather than trust the construction, so rounding cannot leave a
     // point outside.
@@ -110,7 +110,7 @@ pub fn enclosing_points(points: &[Point3<f64>], padding: f64) -> Option<Enclosin
     })
 }
 
-/// The centre of the smallest circle holding all points (Welzl's algorithm, iterative form, on a
+/// The center of the smallest circle holding all points (Welzl's algorithm, iterative form, on a
 /// fixed pseudo-random order so that the result does not depend on luck).
 fn smallest_enclosing_circle(points: &[Point2<f64>]) -> Point2<f64> {
     let mut order: Vec<Point2<f64>> = points.to_vec();
@@ -126,27 +126,27 @@ fn smallest_enclosing_circle(points: &[Point2<f64>]) -> Point2<f64> {
     let Some(&start) = order.first() else {
         return Point2::origin();
     };
-    let (mut centre, mut radius) = (start, 0.0);
+    let (mut center, mut radius) = (start, 0.0);
     for i in 0..order.len() {
-        if inside(&centre, radius, &order[i]) {
+        if inside(&center, radius, &order[i]) {
             continue;
         }
-        (centre, radius) = (order[i], 0.0);
+        (center, radius) = (order[i], 0.0);
         for j in 0..i {
-            if inside(&centre, radius, &order[j]) {
+            if inside(&center, radius, &order[j]) {
                 continue;
             }
-            centre = nalgebra::center(&order[i], &order[j]);
-            radius = (order[i] - centre).norm();
+            center = nalgebra::center(&order[i], &order[j]);
+            radius = (order[i] - center).norm();
             for k in 0..j {
-                if inside(&centre, radius, &order[k]) {
+                if inside(&center, radius, &order[k]) {
                     continue;
                 }
-                (centre, radius) = circle_through(&order[i], &order[j], &order[k]);
+                (center, radius) = circle_through(&order[i], &order[j], &order[k]);
             }
         }
     }
-    centre
+    center
 }
 
 /// The circle through three points; for (nearly) collinear ones, the circle on the farthest pair.
@@ -159,8 +159,8 @@ fn circle_through(a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>) -> (Point2<
             .into_iter()
             .max_by(|x, y| (x.0 - x.1).norm().total_cmp(&(y.0 - y.1).norm()))
             .unwrap_or((a, b));
-        let centre = nalgebra::center(p, q);
-        return (centre, (p - centre).norm());
+        let center = nalgebra::center(p, q);
+        return (center, (p - center).norm());
     }
     let (ab2, ac2) = (ab.norm_squared(), ac.norm_squared());
     let offset =

@@ -2,7 +2,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
-/// A solid cylinder fixed to a link: its axis is the local z axis of its frame, centred at the
+/// A solid cylinder fixed to a link: its axis is the local z axis of its frame, centered at the
 /// frame's origin, spanning z in [-half_height, +half_height] m, of `radius` m.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cylinder {

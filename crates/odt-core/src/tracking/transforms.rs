@@ -1,4 +1,4 @@
-//! A transform buffer as tf2 keeps one: the tree of frames from `/tf` and `/tf_static`, each edge
+//! A transform buffer as tf2 keeps one: the tree of frames (from `/tf` and `/tf_static` live), each edge
 //! a parent-from-child transform, dynamic ones as time-stamped samples. A lookup at a time
 //! interpolates between the samples around it (translation linearly, rotation by slerp) and
 //! takes the nearest sample only within a tolerance: beyond it the transform is not known, never
@@ -9,8 +9,20 @@ use std::collections::HashMap;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use thiserror::Error;
 
-use super::msg::TransformStamped;
 use super::timed::TimedSamples;
+
+/// One parent-from-child transform at a time, as a transform message carries it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StampedTransform<'a> {
+    /// The parent frame (a leading slash is ignored, as tf2 ignores it).
+    pub parent: &'a str,
+    pub child: &'a str,
+    pub stamp_ns: i64,
+    /// m, in the parent frame.
+    pub translation: [f64; 3],
+    /// The rotation as a quaternion `[x, y, z, w]`; it must be of unit norm (within 1e-3).
+    pub rotation: [f64; 4],
+}
 
 /// Dynamic samples older than this behind an edge's newest are forgotten, ns (tf2's default
 /// cache of 10 s).
@@ -23,7 +35,7 @@ const MAX_SAMPLES: usize = 10_000;
 const MAX_DEPTH: usize = 1_000;
 
 #[derive(Debug, Error, PartialEq)]
-pub enum TfError {
+pub enum TransformError {
     #[error("transform {parent} -> {child}: {message}")]
     Bad {
         parent: String,
@@ -52,11 +64,11 @@ pub enum TfError {
     TooManyFrames(String),
 }
 
-impl TfError {
+impl TransformError {
     /// The lookup may succeed later: the transform at that time has not arrived yet.
     pub fn is_future(&self) -> bool {
-        matches!(self, TfError::OutOfTime { time_ns, last_ns, .. } if time_ns > last_ns)
-            || matches!(self, TfError::Unconnected { .. })
+        matches!(self, TransformError::OutOfTime { time_ns, last_ns, .. } if time_ns > last_ns)
+            || matches!(self, TransformError::Unconnected { .. })
     }
 }
 
@@ -69,7 +81,7 @@ struct Edge {
 
 /// The frames and their transforms.
 #[derive(Clone, Debug, Default)]
-pub struct TfBuffer {
+pub struct TransformBuffer {
     /// By child frame: each frame has one parent.
     edges: HashMap<String, Edge>,
 }
@@ -79,12 +91,12 @@ fn frame(name: &str) -> &str {
     name.strip_prefix('/').unwrap_or(name)
 }
 
-impl TfBuffer {
-    /// Adds a transform from `/tf` (dynamic) or `/tf_static` (valid at all times).
-    pub fn insert(&mut self, t: &TransformStamped, is_static: bool) -> Result<(), TfError> {
-        let parent = frame(&t.header.frame_id).to_string();
-        let child = frame(&t.child_frame_id).to_string();
-        let bad = |message: &str| TfError::Bad {
+impl TransformBuffer {
+    /// Adds a dynamic transform, or a static one (valid at all times, as from `/tf_static`).
+    pub fn insert(&mut self, t: &StampedTransform, is_static: bool) -> Result<(), TransformError> {
+        let parent = frame(t.parent).to_string();
+        let child = frame(t.child).to_string();
+        let bad = |message: &str| TransformError::Bad {
             parent: parent.clone(),
             child: child.clone(),
             message: message.into(),
@@ -92,13 +104,17 @@ impl TfBuffer {
         if parent.is_empty() || child.is_empty() || parent == child {
             return Err(bad("needs two different, non-empty frame ids"));
         }
-        let v = t.transform.translation;
-        let q = t.transform.rotation;
-        let values = [v.x, v.y, v.z, q.x, q.y, q.z, q.w];
-        if !values.iter().all(|x| x.is_finite()) {
+        let [x, y, z] = t.translation;
+        let [qx, qy, qz, qw] = t.rotation;
+        if !t
+            .translation
+            .iter()
+            .chain(&t.rotation)
+            .all(|v| v.is_finite())
+        {
             return Err(bad("has a non-finite value"));
         }
-        let quaternion = Quaternion::new(q.w, q.x, q.y, q.z);
+        let quaternion = Quaternion::new(qw, qx, qy, qz);
         if (quaternion.norm() - 1.0).abs() > 1e-3 {
             return Err(bad(&format!(
                 "rotation is not a unit quaternion (norm {})",
@@ -106,11 +122,11 @@ impl TfBuffer {
             )));
         }
         let transform = Isometry3::from_parts(
-            Translation3::new(v.x, v.y, v.z),
+            Translation3::new(x, y, z),
             UnitQuaternion::from_quaternion(quaternion),
         );
         if !self.edges.contains_key(&child) && self.edges.len() >= MAX_FRAMES {
-            return Err(TfError::TooManyFrames(child));
+            return Err(TransformError::TooManyFrames(child));
         }
         let edge = self.edges.entry(child).or_insert_with(|| Edge {
             parent: parent.clone(),
@@ -129,7 +145,7 @@ impl TfBuffer {
             return Ok(());
         }
         edge.fixed = None;
-        edge.samples.push(t.header.stamp.nanos(), transform);
+        edge.samples.push(t.stamp_ns, transform);
         Ok(())
     }
 
@@ -140,7 +156,7 @@ impl TfBuffer {
         edge: &Edge,
         time_ns: i64,
         tolerance_ns: i64,
-    ) -> Result<Isometry3<f64>, TfError> {
+    ) -> Result<Isometry3<f64>, TransformError> {
         if let Some(fixed) = edge.fixed {
             return Ok(fixed);
         }
@@ -161,7 +177,7 @@ impl TfBuffer {
             .at(time_ns, tolerance_ns, interpolate)
             .map_err(|_| {
                 let (first_ns, last_ns) = edge.samples.span().unwrap_or((0, 0));
-                TfError::OutOfTime {
+                TransformError::OutOfTime {
                     parent: edge.parent.clone(),
                     child: child.to_string(),
                     time_ns,
@@ -173,12 +189,12 @@ impl TfBuffer {
     }
 
     /// The chain from `frame` up to its root: (child, edge) pairs.
-    fn chain<'a>(&'a self, start: &'a str) -> Result<Vec<(&'a str, &'a Edge)>, TfError> {
+    fn chain<'a>(&'a self, start: &'a str) -> Result<Vec<(&'a str, &'a Edge)>, TransformError> {
         let mut chain = Vec::new();
         let mut current = start;
         while let Some(edge) = self.edges.get(current) {
             if chain.len() >= MAX_DEPTH {
-                return Err(TfError::Cycle(start.to_string()));
+                return Err(TransformError::Cycle(start.to_string()));
             }
             chain.push((current, edge));
             current = &edge.parent;
@@ -194,7 +210,7 @@ impl TfBuffer {
         source: &'a str,
         time_ns: i64,
         tolerance_ns: i64,
-    ) -> Result<Isometry3<f64>, TfError> {
+    ) -> Result<Isometry3<f64>, TransformError> {
         let (target, source) = (frame(target), frame(source));
         if target == source {
             return Ok(Isometry3::identity());
@@ -212,12 +228,12 @@ impl TfBuffer {
             .iter()
             .enumerate()
             .find_map(|(i, f)| target_frames.iter().position(|g| g == f).map(|j| (i, j)))
-            .ok_or_else(|| TfError::Unconnected {
+            .ok_or_else(|| TransformError::Unconnected {
                 source_frame: source.to_string(),
                 target: target.to_string(),
             })?;
         // The common ancestor from each start: the edges below it, composed top down.
-        let ancestor_from = |chain: &[(&str, &Edge)]| -> Result<Isometry3<f64>, TfError> {
+        let ancestor_from = |chain: &[(&str, &Edge)]| -> Result<Isometry3<f64>, TransformError> {
             chain
                 .iter()
                 .rev()
@@ -234,35 +250,21 @@ impl TfBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ros::msg::{self, Header, Time};
     use nalgebra::{Point3, Vector3};
 
-    fn stamped(
-        parent: &str,
-        child: &str,
-        ns: i64,
-        t: [f64; 3],
+    fn stamped<'a>(
+        parent: &'a str,
+        child: &'a str,
+        stamp_ns: i64,
+        translation: [f64; 3],
         q: UnitQuaternion<f64>,
-    ) -> TransformStamped {
-        TransformStamped {
-            header: Header {
-                stamp: Time::from_nanos(ns),
-                frame_id: parent.into(),
-            },
-            child_frame_id: child.into(),
-            transform: msg::Transform {
-                translation: msg::Vector3 {
-                    x: t[0],
-                    y: t[1],
-                    z: t[2],
-                },
-                rotation: msg::Quaternion {
-                    x: q.i,
-                    y: q.j,
-                    z: q.k,
-                    w: q.w,
-                },
-            },
+    ) -> StampedTransform<'a> {
+        StampedTransform {
+            parent,
+            child,
+            stamp_ns,
+            translation,
+            rotation: [q.i, q.j, q.k, q.w],
         }
     }
 
@@ -272,7 +274,7 @@ mod tests {
     fn chains_compose_and_dynamic_edges_interpolate() {
         let quarter =
             UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
-        let mut tf = TfBuffer::default();
+        let mut tf = TransformBuffer::default();
         tf.insert(&stamped("world", "base", 0, [1.0, 0.0, 0.0], quarter), true)
             .unwrap();
         tf.insert(
@@ -321,17 +323,17 @@ mod tests {
         assert!(tf.lookup("world", "camera", 12 * S + S / 4, S / 2).is_ok());
         assert!(matches!(
             tf.lookup("world", "camera", 9 * S, S / 2),
-            Err(TfError::OutOfTime { .. })
+            Err(TransformError::OutOfTime { .. })
         ));
         assert!(matches!(
             tf.lookup("world", "elsewhere", 11 * S, 0),
-            Err(TfError::Unconnected { .. })
+            Err(TransformError::Unconnected { .. })
         ));
     }
 
     #[test]
     fn bad_transforms_and_cycles_are_errors() {
-        let mut tf = TfBuffer::default();
+        let mut tf = TransformBuffer::default();
         let id = UnitQuaternion::identity();
         assert!(tf
             .insert(&stamped("a", "a", 0, [0.0; 3], id), false)
@@ -340,12 +342,15 @@ mod tests {
             .insert(&stamped("a", "b", 0, [f64::NAN, 0.0, 0.0], id), false)
             .is_err());
         let mut skewed = stamped("a", "b", 0, [0.0; 3], id);
-        skewed.transform.rotation.w = 2.0;
+        skewed.rotation[3] = 2.0;
         assert!(tf.insert(&skewed, false).is_err());
         tf.insert(&stamped("a", "b", 0, [0.0; 3], id), true)
             .unwrap();
         tf.insert(&stamped("b", "a", 0, [0.0; 3], id), true)
             .unwrap();
-        assert!(matches!(tf.lookup("c", "a", 0, 0), Err(TfError::Cycle(_))));
+        assert!(matches!(
+            tf.lookup("c", "a", 0, 0),
+            Err(TransformError::Cycle(_))
+        ));
     }
 }

@@ -3,7 +3,7 @@
 //! with the closest points.
 //!
 //! Two methods give one answer. `BoundingBox` is the seed paper's Algorithm 1: the occupied
-//! voxels whose centres lie in the cylinders' bounding box grown by the margin, the narrow phase
+//! voxels whose centers lie in the cylinders' bounding box grown by the margin, the narrow phase
 //! against each. `Search` walks the octree nearest first and never runs the narrow phase on a
 //! node that cannot beat the best distance found so far. Every distance is certified: never
 //! above the true distance, and at most 1e-10 m below it (1e-9 m for the rare pair that
@@ -53,7 +53,7 @@ pub enum Method {
     /// Nearest first over the octree, exact over the whole map (the default).
     #[default]
     Search,
-    /// The seed paper's method: only the voxels whose centres lie in the cylinders' bounding box
+    /// The seed paper's method: only the voxels whose centers lie in the cylinders' bounding box
     /// grown by the margin.
     BoundingBox,
 }

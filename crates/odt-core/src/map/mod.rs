@@ -79,7 +79,7 @@ impl Aabb {
     }
 }
 
-/// A leaf of the map: a cube of `size` metres centred on `center`.
+/// A leaf of the map: a cube of `size` metres centered on `center`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Voxel {
     pub center: Point3<f64>,
@@ -248,11 +248,11 @@ impl OccupancyMap {
     }
 
     /// Whether sensor rays leave static cells alone (the default) or may clear them.
-    /// The centres of the occupied leaves (a pruned leaf: one centre), world frame.
-    pub fn occupied_centres(&self) -> Vec<Point3<f64>> {
-        let mut centres = Vec::new();
-        self.for_each_occupied(None, |v| centres.push(v.center));
-        centres
+    /// The centers of the occupied leaves (a pruned leaf: one center), world frame.
+    pub fn occupied_centers(&self) -> Vec<Point3<f64>> {
+        let mut centers = Vec::new();
+        self.for_each_occupied(None, |v| centers.push(v.center));
+        centers
     }
 
     /// Whether any cell is known (occupied or free); O(1).
@@ -474,32 +474,32 @@ impl OccupancyMap {
         })
     }
 
-    /// The keys of the cells whose centres lie in a box, clipped to the tree.
-    fn centre_key_box(&self, region: &Aabb) -> Option<KeyBox> {
+    /// The keys of the cells whose centers lie in a box, clipped to the tree.
+    fn center_key_box(&self, region: &Aabb) -> Option<KeyBox> {
         let res = self.grid.resolution();
         let mut lo = [0u16; 3];
         let mut hi = [0u16; 3];
         for a in 0..3 {
-            // centre(k) = (k - 32768 + 0.5) res, estimated by division, then settled against the
-            // centres as axis_center computes them (the division can be an ulp off).
+            // center(k) = (k - 32768 + 0.5) res, estimated by division, then settled against the
+            // centers as axis_center computes them (the division can be an ulp off).
             let estimate = |c: f64| (c / res - 0.5).floor() + 32768.0;
             let (min, max) = (region.min[a], region.max[a]);
             if min.is_nan() || max.is_nan() || min > max {
                 return None;
             }
-            let centre = |k: f64| self.grid.axis_center(k.clamp(0.0, 65535.0) as u16);
+            let center = |k: f64| self.grid.axis_center(k.clamp(0.0, 65535.0) as u16);
             let mut first = estimate(min).clamp(-1.0, 65536.0);
-            while first <= 65535.0 && (first < 0.0 || centre(first) < min) {
+            while first <= 65535.0 && (first < 0.0 || center(first) < min) {
                 first += 1.0;
             }
-            while first > 0.0 && centre(first - 1.0) >= min {
+            while first > 0.0 && center(first - 1.0) >= min {
                 first -= 1.0;
             }
             let mut last = estimate(max).clamp(-1.0, 65536.0);
-            while last >= 0.0 && (last > 65535.0 || centre(last) > max) {
+            while last >= 0.0 && (last > 65535.0 || center(last) > max) {
                 last -= 1.0;
             }
-            while last < 65535.0 && centre(last + 1.0) <= max {
+            while last < 65535.0 && center(last + 1.0) <= max {
                 last += 1.0;
             }
             if first > last || last < 0.0 || first > 65535.0 {
@@ -514,10 +514,10 @@ impl OccupancyMap {
         })
     }
 
-    /// Makes every cell whose centre lies in `region` unknown, static marks included (a cell
+    /// Makes every cell whose center lies in `region` unknown, static marks included (a cell
     /// that only touches the box stays).
     pub fn clear_box(&mut self, region: &Aabb) {
-        let Some(keys) = self.centre_key_box(region) else {
+        let Some(keys) = self.center_key_box(region) else {
             return;
         };
         self.tree.clear_region(&keys);

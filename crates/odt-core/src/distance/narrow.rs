@@ -58,7 +58,7 @@ pub(crate) struct PairDistance {
 /// A cylinder ready for the narrow phase and for lower bounds on whole octree nodes.
 ///
 /// parry's cylinder lies along its local y, ODT's along local z: `local` is parry's frame, its
-/// y axis ODT's z axis, its origin the cylinder's centre.
+/// y axis ODT's z axis, its origin the cylinder's center.
 pub(crate) struct NarrowCylinder {
     shape: ParryCylinder,
     radius: f64,
@@ -77,13 +77,13 @@ fn to_point(v: Vector) -> Point3<f64> {
     Point3::new(v.x, v.y, v.z)
 }
 
-/// The largest `n . x` over a cylinder centred at the origin along y, for a unit `n`. The
+/// The largest `n . x` over a cylinder centered at the origin along y, for a unit `n`. The
 /// radial part is `|(n.x, n.z)|`, not `sqrt(1 - n.y^2)`, which cancels to 1e-8 near the axis.
 fn cylinder_support(n: Vector, radius: f64, half_height: f64) -> f64 {
     half_height * n.y.abs() + radius * (n.x * n.x + n.z * n.z).sqrt()
 }
 
-/// The point of a cylinder centred at the origin along y nearest to `p`.
+/// The point of a cylinder centered at the origin along y nearest to `p`.
 fn project_on_cylinder(p: Vector, radius: f64, half_height: f64) -> Vector {
     let radial = (p.x * p.x + p.z * p.z).sqrt();
     let scale = if radial > radius {
@@ -100,7 +100,7 @@ fn project_on_cylinder(p: Vector, radius: f64, half_height: f64) -> Vector {
 
 /// An axis-aligned cube of the world as the narrow phase sees it from the cylinder.
 struct LocalCube {
-    /// The cube's frame (world axes, origin at its centre) in the cylinder's frame.
+    /// The cube's frame (world axes, origin at its center) in the cylinder's frame.
     local_from_cube: Pose,
     half: f64,
     shape: Cuboid,
@@ -191,7 +191,7 @@ impl NarrowCylinder {
         let a = &self.axis;
         let v = center.coords - self.center;
         let (lo, hi) = (v.add_scalar(-half), v.add_scalar(half));
-        // The point of the axis nearest the cube's centre, the cube's point nearest to it, and
+        // The point of the axis nearest the cube's center, the cube's point nearest to it, and
         // the axis point nearest to that (max/min rather than clamp: no panic path).
         let t = v.dot(a).max(-h).min(h);
         let q = (a * t).sup(&lo).inf(&hi);
@@ -317,7 +317,7 @@ impl NarrowCylinder {
         self.settle(&cube, p, q, lower, bound)
     }
 
-    /// A start for `settle` without GJK's points: the cylinder's point nearest the cube's centre,
+    /// A start for `settle` without GJK's points: the cylinder's point nearest the cube's center,
     /// the cube's point nearest to that, and the bound along them.
     fn projected_pair(&self, cube: &LocalCube) -> (Vector, Vector, f64) {
         let p = project_on_cylinder(
@@ -329,7 +329,7 @@ impl NarrowCylinder {
         (p, q, self.lower_bound_along(cube, q - p))
     }
 
-    /// Alternating projections from the cube's centre: a point of the cylinder and a point of
+    /// Alternating projections from the cube's center: a point of the cylinder and a point of
     /// the cube that coincide (within `CONTACT`), or `None` when the shapes turn out to be apart.
     fn common_point(&self, cube: &LocalCube) -> Option<(Vector, Vector)> {
         let mut q = cube.local_from_cube.translation;

@@ -1,4 +1,4 @@
-//! OctoMap's addressing: 16 levels, keys of 16 bits per axis centred on 32768, and the Morton order
+//! OctoMap's addressing: 16 levels, keys of 16 bits per axis centered on 32768, and the Morton order
 //! in which the octree's children follow each other.
 
 use nalgebra::Point3;
@@ -113,7 +113,7 @@ impl Grid {
         ]))
     }
 
-    /// Centre coordinate of a full-depth cell along one axis (OctoMap's `keyToCoord`).
+    /// Center coordinate of a full-depth cell along one axis (OctoMap's `keyToCoord`).
     pub fn axis_center(&self, key: u16) -> f64 {
         ((i64::from(key) - KEY_OFFSET) as f64 + 0.5) * self.resolution
     }
@@ -128,7 +128,7 @@ impl Grid {
         self.resolution * f64::from(1u32 << (TREE_DEPTH - depth))
     }
 
-    /// Centre of the node at `depth` that contains the cell `key` (OctoMap's `keyToCoord(key,
+    /// Center of the node at `depth` that contains the cell `key` (OctoMap's `keyToCoord(key,
     /// depth)`).
     pub fn node_center(&self, key: Key, depth: u8) -> Point3<f64> {
         let axis = |k: u16| {

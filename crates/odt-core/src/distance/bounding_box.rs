@@ -1,5 +1,5 @@
 //! The seed paper's Algorithm 1: the axis-aligned box of all cylinders grown by the margin, the
-//! occupied voxels whose centres lie in it, the narrow phase of every cylinder against each.
+//! occupied voxels whose centers lie in it, the narrow phase of every cylinder against each.
 
 use nalgebra::Vector3;
 

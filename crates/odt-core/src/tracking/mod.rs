@@ -1,0 +1,378 @@
+//! The application's logic, free of ROS: joint positions in (checked, merged), a distance report
+//! out, on the current map snapshot; the counters, the joint history and the map-update policy
+//! ([`MapUpdater`]). The node and the replay both drive this one layer, each with its own clock
+//! ([`Now`]), so they cannot disagree.
+
+mod clouds;
+mod joints;
+mod timed;
+mod transforms;
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use crate::distance::{DistanceQuery, DistanceReport, PlacedCylinder};
+use crate::map::{MapConfig, MapError, OccupancyMap};
+use crate::robot::{JointPositions, Placement, RobotConfig, RobotError, RobotModel};
+
+pub use clouds::{
+    CloudContext, CloudIntegrator, CloudPolicy, CloudStats, DepthCloud, Integration, JointSource,
+    MapUpdater, Remark, SkipReason, TransformSource,
+};
+pub use joints::{name_list, Accepted, JointHistory, JointInput, Rejection};
+pub use timed::{Missing, TimedSamples};
+pub use transforms::{StampedTransform, TransformBuffer, TransformError};
+
+/// The time an event is handled at, from the clock that drives the tracking.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Now {
+    /// The clock stamps are compared with, ns since the epoch (the wall clock live, the
+    /// recording's in a replay).
+    pub stamp_ns: i64,
+    /// A clock that never goes back, for waits and ages, ns (monotonic live, the recording's in a
+    /// replay).
+    pub steady_ns: i64,
+}
+
+impl Now {
+    /// The same time on both clocks (a recording has only one).
+    pub fn at(time_ns: i64) -> Self {
+        Self {
+            stamp_ns: time_ns,
+            steady_ns: time_ns,
+        }
+    }
+
+    /// Seconds from the steady time `earlier_ns` to now.
+    pub fn seconds_since(&self, earlier_ns: i64) -> f64 {
+        self.steady_ns.saturating_sub(earlier_ns) as f64 * 1e-9
+    }
+}
+
+/// The live clock: the wall clock for stamps, a monotonic one for waits and ages.
+#[derive(Clone, Copy, Debug)]
+pub struct SystemClock {
+    start: Instant,
+}
+
+impl Default for SystemClock {
+    fn default() -> Self {
+        Self {
+            start: Instant::now(),
+        }
+    }
+}
+
+impl SystemClock {
+    pub fn now(&self) -> Now {
+        Now {
+            stamp_ns: wall_nanos(),
+            steady_ns: i64::try_from(self.start.elapsed().as_nanos()).unwrap_or(i64::MAX),
+        }
+    }
+}
+
+/// The wall clock, ns since the epoch (0 before it, saturated far after it).
+pub fn wall_nanos() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
+/// A map the distances are computed on; replaced as a whole, never changed in place.
+#[derive(Clone, Debug)]
+pub struct MapSnapshot {
+    pub map: Arc<OccupancyMap>,
+    /// 1 for the first map, +1 for every change.
+    pub revision: u64,
+    /// The map holds at least one known cell: a map of nothing known is no map (NO_MAP).
+    pub known: bool,
+    /// Steady time it became current, ns.
+    pub updated_ns: i64,
+}
+
+impl MapSnapshot {
+    fn new(map: Arc<OccupancyMap>, revision: u64, now: Now) -> Self {
+        Self {
+            known: map.has_known_cells(),
+            map,
+            revision,
+            updated_ns: now.steady_ns,
+        }
+    }
+}
+
+/// Counts since start-up, for /diagnostics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Counters {
+    pub joint_states_received: u64,
+    /// Not used at all: bad arrays, NaN, no joint of the robot, undecodable.
+    pub joint_states_dropped: u64,
+    /// Used, but superseded by a newer one before their distances were computed.
+    pub joint_states_skipped: u64,
+    /// Used with names that are not joints of the robot ignored.
+    pub joint_states_with_unknown_names: u64,
+    /// Never received: gaps in a publisher's sequence numbers (lost on the way, or overwritten
+    /// in a queue before they were read).
+    pub joint_states_lost: u64,
+    pub distances_published: u64,
+    /// Computed but not sent: the publisher refused (a reliable subscriber's window was full).
+    pub distances_not_sent: u64,
+}
+
+/// The distances of every cylinder at the last known joint positions, on one map snapshot.
+#[derive(Clone, Debug)]
+pub struct Distances {
+    /// The stamp of the joint state they answer, ns.
+    pub stamp_ns: i64,
+    /// Per cylinder, in the robot description's order.
+    pub report: DistanceReport,
+    /// Each cylinder where it was (none without a pose).
+    pub cylinders: Vec<Option<PlacedCylinder>>,
+    /// The revision of the map they were computed on (0: none).
+    pub map_revision: u64,
+    /// Obstacles farther than this are out of range, m.
+    pub margin: f64,
+}
+
+/// Start-up failures of the tracker: the robot or the map could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackerError {
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    #[error(transparent)]
+    Map(#[from] MapError),
+}
+
+/// Publishers whose sequence numbers are followed; more (publishers that came and went) restart
+/// the count rather than grow without bound.
+const MAX_PUBLISHERS: usize = 1024;
+
+/// The robot, its last known joint positions, the map, the query and the counts.
+pub struct Tracker {
+    robot: RobotModel,
+    query: DistanceQuery,
+    map_config: MapConfig,
+    positions: JointPositions,
+    placement: Placement,
+    map: MapSnapshot,
+    counters: Counters,
+    /// The positions by stamp, shared with whoever integrates clouds (the self filter).
+    history: Arc<Mutex<JointHistory>>,
+    /// Steady time the last joint state was used, ns.
+    last_joint_state_ns: Option<i64>,
+    /// The stamp of the last joint state used: the stamp of the distances a map change answers.
+    last_stamp_ns: Option<i64>,
+    /// From the arrival of the last integrated cloud to the distances on the map that holds it, s.
+    last_cloud_to_distance: Option<f64>,
+    /// The last sequence number seen from each publisher of joint states.
+    sequences: HashMap<Vec<u8>, i64>,
+}
+
+impl Tracker {
+    /// The robot and the map of the configuration, both loaded now: a bad file is an error.
+    /// Returns the warnings of the map's loading too.
+    pub fn load(
+        robot: &RobotConfig,
+        map: &MapConfig,
+        query: DistanceQuery,
+        now: Now,
+    ) -> Result<(Self, Vec<String>), TrackerError> {
+        let robot = RobotModel::load(robot)?;
+        let (occupancy, reports) = OccupancyMap::from_config(map, &mut |_, _, _| {})?;
+        let warnings = reports
+            .iter()
+            .flat_map(|r| r.warnings.iter().map(|w| w.to_string()))
+            .collect();
+        Ok((Self::new(robot, occupancy, map, query, now), warnings))
+    }
+
+    /// A tracker of `robot` on `map` (built from `map_config`).
+    pub fn new(
+        robot: RobotModel,
+        map: OccupancyMap,
+        map_config: &MapConfig,
+        query: DistanceQuery,
+        now: Now,
+    ) -> Self {
+        Self {
+            positions: robot.unknown_positions(),
+            robot,
+            query,
+            map_config: map_config.clone(),
+            placement: Placement::default(),
+            map: MapSnapshot::new(Arc::new(map), 1, now),
+            counters: Counters::default(),
+            history: Arc::default(),
+            last_joint_state_ns: None,
+            last_stamp_ns: None,
+            last_cloud_to_distance: None,
+            sequences: HashMap::new(),
+        }
+    }
+
+    pub fn robot(&self) -> &RobotModel {
+        &self.robot
+    }
+
+    /// The query the distances are computed with.
+    pub fn query(&self) -> &DistanceQuery {
+        &self.query
+    }
+
+    /// The last known joint positions.
+    pub fn positions(&self) -> &JointPositions {
+        &self.positions
+    }
+
+    /// The map the distances are computed on.
+    pub fn map(&self) -> &MapSnapshot {
+        &self.map
+    }
+
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The joint positions by stamp, for a [`MapUpdater`] on another thread.
+    pub fn joint_history(&self) -> Arc<Mutex<JointHistory>> {
+        self.history.clone()
+    }
+
+    /// Steady time the last joint state was used, ns.
+    pub fn last_joint_state_ns(&self) -> Option<i64> {
+        self.last_joint_state_ns
+    }
+
+    /// From the arrival of the last integrated cloud to the distances on the map that holds it, s.
+    pub fn last_cloud_to_distance(&self) -> Option<f64> {
+        self.last_cloud_to_distance
+    }
+
+    /// A map of one's own to change (clouds go into it), starting as the current one.
+    pub fn map_to_build_on(&self) -> OccupancyMap {
+        (*self.map.map).clone()
+    }
+
+    /// Makes `map` the current one, a new revision; returns the one it replaces, and the
+    /// distances at the last known positions on it when a joint state was ever used (a robot
+    /// that stands still sees what arrived).
+    pub fn map_changed(
+        &mut self,
+        map: Arc<OccupancyMap>,
+        now: Now,
+    ) -> (Arc<OccupancyMap>, Option<Distances>) {
+        let revision = self.map.revision + 1;
+        let old = std::mem::replace(&mut self.map, MapSnapshot::new(map, revision, now));
+        let answer = self.last_stamp_ns.map(|stamp| self.distances_at(stamp));
+        (old.map, answer)
+    }
+
+    /// The distances on the map holding a cloud that arrived at steady time `arrived_ns` are
+    /// out `now`.
+    pub fn cloud_answered(&mut self, arrived_ns: i64, now: Now) {
+        self.last_cloud_to_distance = Some(now.seconds_since(arrived_ns));
+    }
+
+    /// Forgets every cell (static ones too): NO_MAP until the map gets data again.
+    pub fn clear_map(&mut self, now: Now) -> Result<(), MapError> {
+        let mut map = OccupancyMap::new(self.map_config.resolution, self.map_config.occupancy)?;
+        map.set_protect_static(self.map_config.static_cad);
+        let revision = self.map.revision + 1;
+        self.map = MapSnapshot::new(Arc::new(map), revision, now);
+        Ok(())
+    }
+
+    /// Takes the positions of one joint state, all or nothing, into the last known positions.
+    pub fn joint_state(&mut self, input: &JointInput, now: Now) -> Result<Accepted, Rejection> {
+        self.counters.joint_states_received += 1;
+        let result = joints::apply(&self.robot, &mut self.positions, input);
+        match &result {
+            Ok(accepted) => {
+                self.last_joint_state_ns = Some(now.steady_ns);
+                if !accepted.ignored.is_empty() {
+                    self.counters.joint_states_with_unknown_names += 1;
+                }
+            }
+            Err(_) => self.counters.joint_states_dropped += 1,
+        }
+        result
+    }
+
+    /// A joint state that could not even be decoded: counted as received and dropped.
+    pub fn undecodable(&mut self) {
+        self.counters.joint_states_received += 1;
+        self.counters.joint_states_dropped += 1;
+    }
+
+    /// The joint states taken at once (`used` of them) are answered: the last one's positions
+    /// stand at `stamp_ns` (into the history, the stamp of the distances); the ones before it
+    /// were superseded. Returns the distances to publish.
+    pub fn answer(&mut self, used: u64, stamp_ns: i64) -> Distances {
+        self.counters.joint_states_skipped += used.saturating_sub(1);
+        if let Ok(mut history) = self.history.lock() {
+            history.push(stamp_ns, self.positions.clone());
+        }
+        self.last_stamp_ns = Some(stamp_ns);
+        self.distances_at(stamp_ns)
+    }
+
+    /// Counts the messages of `publisher` that never arrived before this one, `sequence`.
+    pub fn note_sequence(&mut self, publisher: &[u8], sequence: i64) {
+        match self.sequences.get_mut(publisher) {
+            Some(last) => {
+                // The numbers come from the remote writer: no arithmetic on them may overflow.
+                let gap = i128::from(sequence) - i128::from(*last) - 1;
+                if gap > 0 {
+                    let gap = u64::try_from(gap).unwrap_or(u64::MAX);
+                    self.counters.joint_states_lost =
+                        self.counters.joint_states_lost.saturating_add(gap);
+                }
+                *last = (*last).max(sequence);
+            }
+            None => {
+                if self.sequences.len() >= MAX_PUBLISHERS {
+                    self.sequences.clear();
+                }
+                self.sequences.insert(publisher.to_vec(), sequence);
+            }
+        }
+    }
+
+    /// Counts a publication of distances: sent, or refused by the publisher.
+    pub fn published(&mut self, sent: bool) {
+        if sent {
+            self.counters.distances_published += 1;
+        } else {
+            self.counters.distances_not_sent += 1;
+        }
+    }
+
+    /// The distances of every cylinder at the last known positions, on the current map.
+    fn distances_at(&mut self, stamp_ns: i64) -> Distances {
+        self.robot.place_into(&self.positions, &mut self.placement);
+        let cylinders = PlacedCylinder::place_all(self.robot.cylinders(), &self.placement);
+        let report = if self.map.known {
+            self.query.run(&self.map.map, &cylinders)
+        } else {
+            DistanceReport::no_map(&cylinders)
+        };
+        Distances {
+            stamp_ns,
+            report,
+            cylinders,
+            map_revision: self.map.revision,
+            margin: self.query.max_distance,
+        }
+    }
+
+    /// How many cylinders have no pose at the last known positions (joints never received).
+    pub fn cylinders_without_pose(&self) -> usize {
+        self.placement
+            .world_from_cylinder
+            .iter()
+            .filter(|p| p.is_none())
+            .count()
+    }
+}

@@ -1,0 +1,161 @@
+//! Messages to core types on the way in, core results to messages on the way out: nothing else.
+
+use crate::distance::{CylinderDistance, Status};
+use crate::robot::Cylinder;
+use crate::tracking::{Distances, JointInput, StampedTransform};
+
+use super::msg::{
+    self, ColorRGBA, DistanceArray, Header, JointState, Marker, MarkerArray, Point,
+    TransformStamped, Vector3,
+};
+
+impl JointState {
+    /// The joint state as the tracking takes it.
+    pub fn input(&self) -> JointInput<'_> {
+        JointInput {
+            names: &self.name,
+            positions: &self.position,
+            velocities: &self.velocity,
+            efforts: &self.effort,
+        }
+    }
+}
+
+impl TransformStamped {
+    /// The transform as the tracking takes it.
+    pub fn stamped(&self) -> StampedTransform<'_> {
+        let (v, q) = (self.transform.translation, self.transform.rotation);
+        StampedTransform {
+            parent: &self.header.frame_id,
+            child: &self.child_frame_id,
+            stamp_ns: self.header.stamp.nanos(),
+            translation: [v.x, v.y, v.z],
+            rotation: [q.x, q.y, q.z, q.w],
+        }
+    }
+}
+
+impl msg::CylinderDistance {
+    /// One cylinder's result as `odt_msgs/CylinderDistance`: points NaN without a closest pair.
+    pub fn new(cylinder: &Cylinder, result: &CylinderDistance) -> Self {
+        let pair = result.closest;
+        Self {
+            cylinder: cylinder.name.clone(),
+            link: cylinder.link.clone(),
+            status: result.status as u8,
+            distance: result.distance,
+            in_collision: result.in_collision,
+            cylinder_point: pair.map_or(Point::NAN, |p| p.cylinder_point.into()),
+            obstacle_point: pair.map_or(Point::NAN, |p| p.obstacle_point.into()),
+            voxel_center: pair.map_or(Point::NAN, |p| p.voxel_center.into()),
+            voxel_size: pair.map_or(f64::NAN, |p| p.voxel_size),
+        }
+    }
+}
+
+impl DistanceArray {
+    /// The distances of `cylinders` (the robot's, in order) as `odt_msgs/DistanceArray` in
+    /// `frame_id`, stamped with the joint state they answer; `latency` is the node's to fill.
+    pub fn new(distances: &Distances, cylinders: &[Cylinder], frame_id: &str) -> Self {
+        let report = &distances.report;
+        let closest = report.closest();
+        Self {
+            header: Header {
+                stamp: msg::Time::from_nanos(distances.stamp_ns),
+                frame_id: frame_id.into(),
+            },
+            cylinders: cylinders
+                .iter()
+                .zip(&report.cylinders)
+                .map(|(cylinder, result)| msg::CylinderDistance::new(cylinder, result))
+                .collect(),
+            min_distance: closest.map_or(f64::INFINITY, |(_, d)| d),
+            closest_cylinder: closest.map_or(String::new(), |(i, _)| cylinders[i].name.clone()),
+            max_distance: distances.margin,
+            voxels_in_region: u32::try_from(report.voxels_in_region).unwrap_or(u32::MAX),
+            map_revision: distances.map_revision,
+            latency: 0.0,
+        }
+    }
+}
+
+impl MarkerArray {
+    /// RViz markers: each placed cylinder coloured from red (touching) to green (at the margin
+    /// or beyond), grey without a distance; a line between the closest points.
+    pub fn new(distances: &Distances, header: &Header) -> Self {
+        let mut markers = Vec::with_capacity(2 * distances.cylinders.len());
+        let results = distances.cylinders.iter().zip(&distances.report.cylinders);
+        for (i, (placed, result)) in results.enumerate() {
+            let id = i32::try_from(i).unwrap_or(i32::MAX);
+            let base = |ns: &str, kind: i32| Marker {
+                header: header.clone(),
+                ns: ns.into(),
+                id,
+                kind,
+                ..Marker::default()
+            };
+            markers.push(match placed {
+                Some(c) => Marker {
+                    action: Marker::ADD,
+                    pose: (&c.world_from_cylinder).into(),
+                    scale: Vector3 {
+                        x: 2.0 * c.radius,
+                        y: 2.0 * c.radius,
+                        z: 2.0 * c.half_height,
+                    },
+                    color: color(result, distances.margin),
+                    ..base("cylinders", Marker::CYLINDER)
+                },
+                None => Marker {
+                    action: Marker::DELETE,
+                    ..base("cylinders", Marker::CYLINDER)
+                },
+            });
+            markers.push(match result.closest {
+                Some(pair) => Marker {
+                    action: Marker::ADD,
+                    scale: Vector3 {
+                        x: 0.01,
+                        ..Vector3::default()
+                    },
+                    color: ColorRGBA {
+                        r: 1.0,
+                        g: 1.0,
+                        b: 1.0,
+                        a: 1.0,
+                    },
+                    points: vec![pair.cylinder_point.into(), pair.obstacle_point.into()],
+                    ..base("closest_points", Marker::LINE_LIST)
+                },
+                None => Marker {
+                    action: Marker::DELETE,
+                    ..base("closest_points", Marker::LINE_LIST)
+                },
+            });
+        }
+        MarkerArray { markers }
+    }
+}
+
+/// Red at contact to green at the margin; grey without a distance.
+fn color(result: &CylinderDistance, margin: f64) -> ColorRGBA {
+    let fraction = match result.status {
+        Status::Ok if margin > 0.0 => (result.distance / margin).clamp(0.0, 1.0) as f32,
+        Status::Ok => 0.0,
+        Status::OutOfRange => 1.0,
+        Status::NoPose | Status::NoMap => {
+            return ColorRGBA {
+                r: 0.5,
+                g: 0.5,
+                b: 0.5,
+                a: 0.6,
+            }
+        }
+    };
+    ColorRGBA {
+        r: 1.0 - fraction,
+        g: fraction,
+        b: 0.0,
+        a: 0.6,
+    }
+}

@@ -1,0 +1,235 @@
+//! DDS for the node: the domain and networks from the ROS 2 environment, the participant, and
+//! the factories of nodes, topics and endpoints with the QoS the node uses.
+
+use std::net::{IpAddr, Ipv4Addr};
+
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+
+use super::msg::RosMessage;
+use super::names::NodeNames;
+use super::NodeError;
+
+/// Where the node's DDS traffic may go, from the ROS 2 environment variables.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DdsSettings {
+    /// `ROS_DOMAIN_ID`, 0 when unset.
+    pub domain_id: u16,
+    /// `ROS_LOCALHOST_ONLY=1` or `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: loopback only.
+    pub localhost_only: bool,
+}
+
+/// The largest domain id whose ports fit in UDP (RTPS port mapping with the default gains).
+const MAX_DOMAIN_ID: u16 = 232;
+
+impl DdsSettings {
+    /// A ROS 2 context on its own DomainParticipant in the settings' domain and networks.
+    pub(crate) fn context(&self) -> Result<Context, NodeError> {
+        let mut participant = DomainParticipantBuilder::new(self.domain_id);
+        if self.localhost_only {
+            participant = participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        let participant = participant
+            .build()
+            .map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
+        Context::from_domain_participant(participant).map_err(dds_error("context"))
+    }
+
+    /// Reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE` through
+    /// `var` (the caller owns the environment).
+    pub fn from_environment(var: impl Fn(&str) -> Option<String>) -> Result<Self, NodeError> {
+        let bad = |variable: &str, message: String| NodeError::Environment {
+            variable: variable.into(),
+            message,
+        };
+        let domain_id = match var("ROS_DOMAIN_ID").map(|v| v.trim().to_string()) {
+            None => 0,
+            Some(v) if v.is_empty() => 0,
+            Some(v) => v
+                .parse::<u16>()
+                .ok()
+                .filter(|&d| d <= MAX_DOMAIN_ID)
+                .ok_or_else(|| {
+                    bad(
+                        "ROS_DOMAIN_ID",
+                        format!("'{v}' is not a domain id (an integer from 0 to {MAX_DOMAIN_ID})"),
+                    )
+                })?,
+        };
+        let localhost_flag = match var("ROS_LOCALHOST_ONLY").as_deref().map(str::trim) {
+            None | Some("") | Some("0") => false,
+            Some("1") => true,
+            Some(other) => {
+                return Err(bad(
+                    "ROS_LOCALHOST_ONLY",
+                    format!("'{other}' is neither 0 nor 1"),
+                ))
+            }
+        };
+        let range = var("ROS_AUTOMATIC_DISCOVERY_RANGE").map(|v| v.trim().to_ascii_uppercase());
+        let localhost_range = match range.as_deref() {
+            None | Some("") | Some("SUBNET") | Some("SYSTEM_DEFAULT") => false,
+            // OFF allows no automatic discovery at all; loopback only is the nearest ODT offers.
+            Some("LOCALHOST") | Some("OFF") => true,
+            Some(other) => {
+                return Err(bad(
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                    format!("'{other}' is not one of SUBNET, LOCALHOST, OFF, SYSTEM_DEFAULT"),
+                ))
+            }
+        };
+        Ok(Self {
+            domain_id,
+            localhost_only: localhost_flag || localhost_range,
+        })
+    }
+}
+
+/// A ROS 2 node of `context` named by `names`, with or without /rosout.
+pub(crate) fn new_node(
+    context: &Context,
+    names: &NodeNames,
+    rosout: bool,
+) -> Result<ros2_client::dds::Node, NodeError> {
+    let node_name = NodeName::new(&names.namespace, &names.node)
+        .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
+    context
+        .new_node(node_name, NodeOptions::new().enable_rosout(rosout))
+        .map_err(|e| NodeError::Dds(format!("node: {e}")))
+}
+
+/// Starts the node's spinner on a thread of its own: it keeps graph discovery
+/// (ros_discovery_info) up to date.
+pub(crate) fn spin(node: &mut ros2_client::dds::Node) -> Result<(), NodeError> {
+    let spinner = node.spinner().map_err(dds_error("spinner"))?;
+    std::thread::spawn(move || smol::block_on(spinner.spin()));
+    Ok(())
+}
+
+pub(crate) fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
+    move |e| NodeError::Dds(format!("{what}: {e}"))
+}
+
+pub(crate) fn qos(reliability: Reliability, depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(reliability)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Reliable, and a publication that finds the window full fails at once: a subscriber that does
+/// not acknowledge must never hold up the node (ros2-client's default waits up to 100 ms).
+pub(crate) fn reliable(depth: usize) -> QosProfile {
+    qos(
+        Reliability::Reliable {
+            when_full: WhenFull::Fail,
+        },
+        depth,
+    )
+}
+
+pub(crate) fn type_name<M: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+/// `name` resolved for this node (expanded, remapped), as ros2-client takes it.
+pub(crate) fn resolved(names: &NodeNames, name: &str) -> Result<Name, NodeError> {
+    let resolved = names.resolve(name)?;
+    Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
+}
+
+pub(crate) fn publisher<M: RosMessage>(
+    node: &mut ros2_client::dds::Node,
+    names: &NodeNames,
+    name: &str,
+    qos: QosProfile,
+) -> Result<ros2_client::dds::Publisher<M>, NodeError> {
+    let topic = node
+        .create_topic(&resolved(names, name)?, type_name::<M>(), &qos)
+        .map_err(dds_error(name))?;
+    node.create_publisher::<M>(&topic, Some(qos))
+        .map_err(dds_error(name))
+}
+
+pub(crate) fn subscription<M: RosMessage + 'static>(
+    node: &mut ros2_client::dds::Node,
+    names: &NodeNames,
+    name: &str,
+    qos: QosProfile,
+) -> Result<ros2_client::dds::Subscription<M>, NodeError> {
+    let topic = node
+        .create_topic(&resolved(names, name)?, type_name::<M>(), &qos)
+        .map_err(dds_error(name))?;
+    node.create_subscription::<M>(&topic, Some(qos))
+        .map_err(dds_error(name))
+}
+
+/// RustDDS's threads: its discovery and its participant's event loop.
+pub(crate) const DDS_THREADS: usize = 2;
+
+/// How many of this process's threads are RustDDS's (by the names it gives them, as Linux keeps
+/// their first 15 bytes); 0 where that cannot be read.
+pub(crate) fn dds_threads() -> usize {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0;
+    };
+    tasks
+        .filter_map(|task| task.ok())
+        .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
+        .filter(|name| name.starts_with("RustDDS"))
+        .count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(vars: &[(&str, &str)]) -> Result<DdsSettings, NodeError> {
+        DdsSettings::from_environment(|name| {
+            vars.iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, v)| v.to_string())
+        })
+    }
+
+    #[test]
+    fn the_ros_environment_sets_domain_and_range() {
+        let local = |domain_id, localhost_only| DdsSettings {
+            domain_id,
+            localhost_only,
+        };
+        assert_eq!(settings(&[]).unwrap(), local(0, false));
+        assert_eq!(
+            settings(&[("ROS_DOMAIN_ID", " 42 ")]).unwrap(),
+            local(42, false)
+        );
+        assert_eq!(settings(&[("ROS_DOMAIN_ID", "")]).unwrap(), local(0, false));
+        assert_eq!(
+            settings(&[("ROS_LOCALHOST_ONLY", "1")]).unwrap(),
+            local(0, true)
+        );
+        assert_eq!(
+            settings(&[("ROS_LOCALHOST_ONLY", "0")]).unwrap(),
+            local(0, false)
+        );
+        for range in ["LOCALHOST", "localhost", "OFF"] {
+            let got = settings(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", range)]).unwrap();
+            assert_eq!(got, local(0, true), "{range}");
+        }
+        for range in ["SUBNET", "SYSTEM_DEFAULT", ""] {
+            let got = settings(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", range)]).unwrap();
+            assert_eq!(got, local(0, false), "{range}");
+        }
+        for (name, value) in [
+            ("ROS_DOMAIN_ID", "233"),
+            ("ROS_DOMAIN_ID", "-1"),
+            ("ROS_DOMAIN_ID", "seven"),
+            ("ROS_LOCALHOST_ONLY", "yes"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "GALAXY"),
+        ] {
+            let error = settings(&[(name, value)]).unwrap_err().to_string();
+            assert!(error.contains(name) && error.contains(value), "{error}");
+        }
+    }
+}
