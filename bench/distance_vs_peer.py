@@ -6,9 +6,9 @@ scenario file, in one run.
     python3 bench/distance_vs_peer.py --tables-only --out DIR      # the tables of a run already made
 
 Runs, in this order: the peer with its certified reference distances (`--verify`, over every
-occupied voxel) at the scenario's resolutions and margin, and at 0.01 m without them; `odt bench`
+occupied voxel) at the scenario's resolutions and margin, and at 0.01 m without them; `odt-dev bench`
 at 0.05, 0.02 and 0.01 m; the
-peer and `odt bench` at each margin of the sweep. Checks every ODT distance against the peer's
+peer and `odt-dev bench` at each margin of the sweep. Checks every ODT distance against the peer's
 certified `d_ref` (1e-9 m, out of range exactly where d_ref is beyond the margin), and prints
 Markdown tables: medians per configuration (all cylinders together, one core), ratios, trajectory
 p50/p99, and the time against the margin."""
@@ -36,7 +36,7 @@ def main():
 
 
 def odt_bench(args, json_path, *extra):
-    subprocess.run([args.odt, "bench", "--scenario", args.scenario, "--reps", str(args.reps),
+    subprocess.run([args.odt_dev, "bench", "--scenario", args.scenario, "--reps", str(args.reps),
                     "--json", str(json_path), *extra], check=True, capture_output=True, text=True)
 
 

@@ -5,7 +5,7 @@ scenario's surface samples and one insertion of its depth cloud, at each resolut
     python3 bench/map_vs_peer.py --peer BUILD/odt_peer --scenario bus.scn [--reps 5] [--out DIR]
     python3 bench/map_vs_peer.py --tables-only --out DIR      # the tables of a run already made
 
-Runs the peer (OctoMap, single-threaded) and then `odt map bench` on the same file, and prints a
+Runs the peer (OctoMap, single-threaded) and then `odt-dev map-bench` on the same file, and prints a
 Markdown table: medians, ratios, occupied leaves of both (the same occupancy), and memory per
 occupied leaf (OctoMap's memoryUsage() as the peer prints it, ODT's live node bytes)."""
 import json
@@ -43,7 +43,7 @@ def run(args, out, peer_json, odt_json):
         for r in json.loads(extra.read_text())["resolutions"]:
             builds.setdefault(str(r["res"]), []).append(r["build_s"])
     (out / "peer_builds.json").write_text(json.dumps(builds))
-    subprocess.run([args.odt, "map", "bench", "--scenario", args.scenario, "--reps", str(args.reps),
+    subprocess.run([args.odt_dev, "map-bench", "--scenario", args.scenario, "--reps", str(args.reps),
                     "--json", str(odt_json)], check=True, capture_output=True, text=True)
 
 

@@ -7,7 +7,7 @@ the same run. Run it inside the tests' loopback-only network namespace, with the
 
 The robot: every cylinder of the scenario's configurations on a floating chain of its own (x, y, z prismatic,
 then yaw, pitch, roll revolute), so a joint state puts it exactly where the scenario does; the map: the
-scenario's CAD samples inserted as hits (`odt map insert --hits-only`, as `odt bench` and the OctoMap peer
+scenario's CAD samples inserted as hits (`odt map insert --hits-only`, as `odt-dev bench` and the OctoMap peer
 build it). A cylinder whose half height changes between configurations keeps its largest. The trajectory runs through the configurations (joint values interpolated, 100 steps apart).
 
 For each rate: `odt run` (release build) answers joint states published at that rate for --seconds; then a

@@ -10,7 +10,8 @@ def parse(default_reps):
     ap.add_argument("--peer", help="the peer's odt_peer binary")
     ap.add_argument("--scenario")
     ap.add_argument("--tables-only", action="store_true", help="only print the tables of --out")
-    ap.add_argument("--odt", default=str(pathlib.Path(__file__).resolve().parent.parent / "target/release/odt"))
+    ap.add_argument("--odt-dev", default=str(pathlib.Path(__file__).resolve().parent.parent / "target/release/odt-dev"),
+                    help="the developers' binary (odt-dev), whose bench and map-bench are timed")
     ap.add_argument("--reps", type=int, default=default_reps)
     ap.add_argument("--out", default="target/bench")
     args = ap.parse_args()

@@ -4,7 +4,7 @@
 
 pub use odt_core::{distance, map, mesh, pcd, robot, tracking, whole_file};
 
+pub mod cli;
 pub mod config;
 pub mod replay;
 pub mod ros;
-pub mod scenario;

@@ -1,20 +1,16 @@
 //! The `odt` command line: wires files and parameters to the core.
 
 use std::ffi::OsString;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use std::io::Write as _;
-
-mod cli;
-
 use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
-use nalgebra::Isometry3;
-use serde_json::{json, Value};
+use clap::{Parser, Subcommand};
 
-use odt::config::{Config, ParamValue, Parameters, NODE_NAME};
-use odt::robot::{derive_description, PackageMap, RobotError, RobotModel, UrdfRobot};
+use odt::cli::{
+    self,
+    args::{parse_joints, parse_point, ConfigArgs, ParamsArgs},
+};
 
 /// ODT, the online distance tracker.
 #[derive(Parser)]
@@ -53,18 +49,6 @@ enum Command {
     Run {
         #[command(flatten)]
         params: ParamsArgs,
-    },
-    /// Decode a CDR sample of a message type the node uses and encode it again (for the wire
-    /// tests): prints the value as JSON, writes the re-encoded bytes.
-    #[command(hide = true)]
-    Cdr {
-        /// The ROS 2 type, e.g. sensor_msgs/msg/JointState.
-        #[arg(long = "type")]
-        type_name: String,
-        #[arg(long)]
-        input: PathBuf,
-        #[arg(long)]
-        output: PathBuf,
     },
     /// The robot model: poses from joint values, cylinders derived from a URDF.
     #[command(subcommand)]
@@ -116,30 +100,6 @@ enum Command {
         /// Distance over time per cylinder with the thresholds, as SVG.
         #[arg(long, value_name = "FILE.svg")]
         plot: Option<PathBuf>,
-    },
-    /// Time the distance engine (search and the paper's bounding_box method) on a peer scenario
-    /// file, its map built from the CAD samples as the peer builds it.
-    Bench {
-        #[command(flatten)]
-        params: ParamsArgs,
-        /// The scenario file (`odt_scenario 1`).
-        #[arg(long, value_name = "FILE")]
-        scenario: PathBuf,
-        /// A resolution to measure, m; repeatable (default: the scenario's).
-        #[arg(long = "resolution", value_name = "M")]
-        resolutions: Vec<f64>,
-        /// The margin d, m (default: the scenario's).
-        #[arg(long, value_name = "D")]
-        margin: Option<f64>,
-        /// Repetitions of each configuration's queries.
-        #[arg(long, default_value_t = 9)]
-        reps: usize,
-        /// Trajectory steps between two consecutive configurations.
-        #[arg(long, default_value_t = 100)]
-        steps: usize,
-        /// Where to write the results (JSON).
-        #[arg(long, value_name = "OUT")]
-        json: PathBuf,
     },
 }
 
@@ -202,24 +162,6 @@ enum MapCommand {
         /// The map to write.
         output: PathBuf,
     },
-    /// Time the CAD map build and the depth-cloud insertion on a peer scenario file, as the
-    /// OctoMap peer times them (medians, fresh map each repetition); one JSON line per resolution.
-    Bench {
-        #[command(flatten)]
-        params: ParamsArgs,
-        /// The scenario file (`odt_scenario 1`).
-        #[arg(long, value_name = "FILE")]
-        scenario: PathBuf,
-        /// A resolution to measure, m; repeatable (default: the scenario's).
-        #[arg(long = "resolution", value_name = "M")]
-        resolutions: Vec<f64>,
-        /// Repetitions of each measurement.
-        #[arg(long, default_value_t = 5)]
-        reps: usize,
-        /// Also write all results to this JSON file.
-        #[arg(long, value_name = "OUT")]
-        json: Option<PathBuf>,
-    },
     /// Resolution, leaves, occupied leaves, bounds and memory of a .bt or .ot file.
     Info {
         #[command(flatten)]
@@ -254,82 +196,6 @@ enum RobotCommand {
         #[arg(long, value_name = "robot.xml")]
         out: PathBuf,
     },
-}
-
-/// The params file and `-p` overrides.
-#[derive(Args)]
-struct ParamsArgs {
-    /// The ROS 2 parameters file (`/**: ros__parameters: ...`; sections are matched against the
-    /// node /odt as rcl matches them).
-    #[arg(long, value_name = "FILE")]
-    params_file: Option<PathBuf>,
-    /// A parameter override, `NAME:=VALUE` as with `--ros-args -p`; repeatable.
-    #[arg(short = 'p', long = "param", value_name = "NAME:=VALUE")]
-    params: Vec<String>,
-}
-
-impl ParamsArgs {
-    fn parameters(&self) -> Result<Parameters> {
-        self.parameters_of(NODE_NAME)
-    }
-
-    /// The parameters for a node called `node_name` (the sections of the file that apply to it).
-    fn parameters_of(&self, node_name: &str) -> Result<Parameters> {
-        let mut parameters = Parameters::default();
-        if let Some(file) = &self.params_file {
-            parameters.read_file(file, node_name)?;
-        }
-        for assignment in &self.params {
-            parameters.set_from_assignment(assignment)?;
-        }
-        Ok(parameters)
-    }
-
-    fn load(&self) -> Result<Config> {
-        Ok(Config::from_parameters(self.parameters()?)?)
-    }
-}
-
-/// The configuration: the params file, and flags that override it.
-#[derive(Args)]
-struct ConfigArgs {
-    #[command(flatten)]
-    params: ParamsArgs,
-    /// The URDF (overrides robot.urdf).
-    #[arg(long, value_name = "URDF")]
-    urdf: Option<PathBuf>,
-    /// The XML robot description (overrides robot.description).
-    #[arg(long, value_name = "robot.xml")]
-    description: Option<PathBuf>,
-    /// A package for `package://` URIs, `NAME=DIR`; repeatable, added to robot.packages.
-    #[arg(long = "package", value_name = "NAME=DIR")]
-    packages: Vec<String>,
-    /// Padding added around cylinders derived from meshes, m (overrides robot.mesh_padding).
-    #[arg(long, value_name = "M")]
-    mesh_padding: Option<f64>,
-}
-
-impl ConfigArgs {
-    fn load(&self) -> Result<Config> {
-        let mut parameters = self.params.parameters()?;
-        let path_value = |p: &Path| ParamValue::String(p.to_string_lossy().into_owned());
-        if let Some(urdf) = &self.urdf {
-            parameters.set("robot.urdf", path_value(urdf));
-        }
-        if let Some(description) = &self.description {
-            parameters.set("robot.description", path_value(description));
-        }
-        if let Some(padding) = self.mesh_padding {
-            parameters.set("robot.mesh_padding", ParamValue::Double(padding));
-        }
-        let mut config = Config::from_parameters(parameters)?;
-        for entry in &self.packages {
-            let (name, dir) =
-                PackageMap::parse_entry(entry).map_err(|e| anyhow::anyhow!("--package {e}"))?;
-            config.robot.packages.insert(name, dir);
-        }
-        Ok(config)
-    }
 }
 
 fn main() -> ExitCode {
@@ -409,50 +275,19 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
                 trajectory,
             },
         ),
-        Command::Cdr {
-            type_name,
-            input,
-            output,
-        } => {
-            let bytes = std::fs::read(&input).with_context(|| format!("{}", input.display()))?;
-            let (value, encoded) = odt::ros::cdr::roundtrip(&type_name, &bytes)
-                .with_context(|| format!("{}", input.display()))?;
-            std::fs::write(&output, encoded).with_context(|| format!("{}", output.display()))?;
-            println!("{}", serde_json::to_string(&value)?);
-            Ok(())
-        }
         Command::Robot(RobotCommand::Poses {
             config,
             joints,
             json,
-        }) => robot_poses(&config.load()?, &joints, json),
+        }) => cli::robot::poses(&config.load()?, &joints, json),
         Command::Robot(RobotCommand::Cylinders { config, out }) => {
-            robot_cylinders(&config.load()?, &out)
+            cli::robot::cylinders(&config.load()?, &out)
         }
         Command::Query {
             config,
             joints,
             json,
         } => cli::distance::query(&config.load()?, &parse_joints(&joints)?, json),
-        Command::Bench {
-            params,
-            scenario,
-            resolutions,
-            margin,
-            reps,
-            steps,
-            json,
-        } => cli::distance::bench(
-            &params.load()?,
-            &cli::distance::BenchRequest {
-                scenario: &scenario,
-                resolutions,
-                margin,
-                reps,
-                steps,
-                json: &json,
-            },
-        ),
         Command::Replay {
             params,
             bag,
@@ -511,173 +346,9 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
             params,
             input,
             output,
-        }) => {
-            let config = params.load()?;
-            odt::map::OccupancyMap::read_file(&input, config.map.occupancy)?.write_file(&output)?;
-            Ok(())
-        }
-        Command::Map(MapCommand::Bench {
-            params,
-            scenario,
-            resolutions,
-            reps,
-            json,
-        }) => cli::map::bench(
-            &params.load()?,
-            &cli::map::BenchRequest {
-                scenario: &scenario,
-                resolutions,
-                reps,
-                json: json.as_deref(),
-            },
-        ),
+        }) => cli::map::convert(&params.load()?, &input, &output),
         Command::Map(MapCommand::Info { params, file, json }) => {
             cli::map::info(&params.load()?, &file, json)
         }
     }
-}
-
-/// Parses `X,Y,Z` (m) into the float32 point OctoMap would store.
-fn parse_point(text: &str) -> Result<nalgebra::Point3<f32>> {
-    let values: Vec<f64> = text
-        .split(',')
-        .map(|v| {
-            v.trim()
-                .parse::<f64>()
-                .with_context(|| format!("'{v}' is not a number"))
-        })
-        .collect::<Result<_>>()?;
-    match values[..] {
-        [x, y, z] if values.iter().all(|v| v.is_finite()) => {
-            Ok(nalgebra::Point3::new(x as f32, y as f32, z as f32))
-        }
-        _ => anyhow::bail!("expected three finite numbers X,Y,Z, got '{text}'"),
-    }
-}
-
-/// Parses `NAME=VALUE,...`.
-fn parse_joints(text: &str) -> Result<Vec<(String, f64)>> {
-    text.split(',')
-        .map(str::trim)
-        .filter(|entry| !entry.is_empty())
-        .map(|entry| {
-            let (name, value) = entry
-                .split_once('=')
-                .with_context(|| format!("--joints: '{entry}' is not NAME=VALUE"))?;
-            let value = value
-                .trim()
-                .parse::<f64>()
-                .with_context(|| format!("--joints: joint '{name}': '{value}' is not a number"))?;
-            Ok((name.trim().to_string(), value))
-        })
-        .collect()
-}
-
-fn pose_json(pose: &Option<Isometry3<f64>>) -> (Value, Value) {
-    match pose {
-        Some(pose) => {
-            let t = pose.translation.vector;
-            let q = pose.rotation.quaternion();
-            (json!([t.x, t.y, t.z]), json!([q.i, q.j, q.k, q.w]))
-        }
-        None => (Value::Null, Value::Null),
-    }
-}
-
-fn robot_poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
-    let robot = RobotModel::load(&config.robot)?;
-    let mut out = std::io::stdout().lock();
-    let positions = cli::joint_positions(&robot, &parse_joints(joints)?)?;
-    let placement = robot.place(&positions);
-    for (i, (cylinder, pose)) in robot
-        .cylinders()
-        .iter()
-        .zip(&placement.world_from_cylinder)
-        .enumerate()
-    {
-        if pose.is_none() {
-            let missing: Vec<&str> = robot
-                .joints_moving_cylinder(i)
-                .filter(|j| positions.get(robot.tree(), j).is_none())
-                .collect();
-            eprintln!(
-                "odt: warning: cylinder '{}' has no pose: joints never given: {}",
-                cylinder.name,
-                missing.join(", ")
-            );
-        }
-    }
-
-    if as_json {
-        let links: serde_json::Map<String, Value> = robot
-            .tree()
-            .links()
-            .iter()
-            .zip(&placement.world_from_link)
-            .map(|(name, pose)| {
-                let value = match pose_json(pose) {
-                    (Value::Null, _) => Value::Null,
-                    (t, q) => json!({"translation": t, "rotation_xyzw": q}),
-                };
-                (name.clone(), value)
-            })
-            .collect();
-        let cylinders: Vec<Value> = robot
-            .cylinders()
-            .iter()
-            .zip(&placement.world_from_cylinder)
-            .map(|(c, pose)| {
-                let (t, q) = pose_json(pose);
-                json!({"name": c.name, "link": c.link, "radius": c.radius,
-                       "half_height": c.half_height, "translation": t, "rotation_xyzw": q})
-            })
-            .collect();
-        let document =
-            json!({"world_frame": robot.world_frame, "links": links, "cylinders": cylinders});
-        writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
-        return Ok(());
-    }
-
-    writeln!(
-        out,
-        "{} {} in frame '{}': {} cylinders",
-        robot.brand,
-        robot.model,
-        robot.world_frame,
-        robot.cylinders().len()
-    )?;
-    writeln!(
-        out,
-        "{:<20} {:<20} {:>8} {:>8}  {:>30}",
-        "cylinder", "link", "radius", "half_h", "center x y z (m)"
-    )?;
-    for (cylinder, pose) in robot.cylinders().iter().zip(&placement.world_from_cylinder) {
-        let center = match pose {
-            Some(p) => {
-                let t = p.translation.vector;
-                format!("{:>9.4} {:>9.4} {:>9.4}", t.x, t.y, t.z)
-            }
-            None => "no pose".to_string(),
-        };
-        writeln!(
-            out,
-            "{:<20} {:<20} {:>8.4} {:>8.4}  {:>30}",
-            cylinder.name, cylinder.link, cylinder.radius, cylinder.half_height, center
-        )?;
-    }
-    Ok(())
-}
-
-/// Derives cylinders from the URDF; a description in the configuration is not read.
-fn robot_cylinders(config: &Config, out: &Path) -> Result<()> {
-    let urdf = UrdfRobot::read(config.robot.urdf.as_ref().ok_or(RobotError::NoUrdf)?)?;
-    let description = derive_description(&urdf, &config.robot.packages, config.robot.mesh_padding)?;
-    description.write(out)?;
-    eprintln!(
-        "odt: wrote {} cylinders of '{}' to {}",
-        description.cylinders.len(),
-        urdf.name,
-        out.display()
-    );
-    Ok(())
 }

@@ -216,11 +216,11 @@ fn check_all(what: &str, map: &OccupancyMap, cylinders: &[PlacedCylinder], max_d
     let voxels = occupied_voxels(map);
     let placed: Vec<Option<PlacedCylinder>> = cylinders.iter().cloned().map(Some).collect();
     let search = DistanceQuery {
-        max_distance,
+        margin: max_distance,
         method: Method::Search,
     };
     let paper = DistanceQuery {
-        max_distance,
+        margin: max_distance,
         method: Method::BoundingBox,
     };
     let found = search.run(map, &placed);
@@ -602,7 +602,7 @@ fn overlapping_and_enclosed_cylinders_are_in_collision() {
     let placed: Vec<Option<PlacedCylinder>> = cylinders.iter().cloned().map(Some).collect();
     for method in [Method::Search, Method::BoundingBox] {
         let report = DistanceQuery {
-            max_distance: 0.0,
+            margin: 0.0,
             method,
         }
         .run(&map, &placed);
@@ -626,7 +626,7 @@ fn empty_maps_unplaced_cylinders_and_free_space() {
     let empty = map_at(0.05);
     for method in [Method::Search, Method::BoundingBox] {
         let query = DistanceQuery {
-            max_distance: 1e3,
+            margin: 1e3,
             method,
         };
         let report = query.run(&empty, &[Some(cylinder.clone()), None]);
@@ -649,7 +649,7 @@ fn empty_maps_unplaced_cylinders_and_free_space() {
     assert!(free > 10, "the ray clears cells through the cylinder");
     check_all("free space", &map, std::slice::from_ref(&cylinder), 10.0);
     let report = DistanceQuery {
-        max_distance: 10.0,
+        margin: 10.0,
         method: Method::Search,
     }
     .run(&map, &[Some(cylinder)]);
@@ -667,7 +667,7 @@ fn a_tree_read_from_a_file_is_searched_like_the_one_written() {
         .map(|_| Some(random_cylinder(&mut random, &map, &voxels)))
         .collect();
     let query = DistanceQuery {
-        max_distance: 1.0,
+        margin: 1.0,
         method: Method::Search,
     };
     let expected = query.run(&map, &cylinders);
@@ -750,7 +750,7 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
         .set_positions(&mut positions, joints.iter().copied())
         .expect("joints");
     let placed = PlacedCylinder::place_all(robot.cylinders(), &robot.place(&positions));
-    let max_distance = config.distance.max_distance;
+    let max_distance = config.distance.margin;
 
     assert_eq!(json["header"]["frame_id"], "world");
     assert_eq!(json["max_distance"], max_distance);
@@ -1040,7 +1040,7 @@ fn a_stale_inner_value_in_an_ot_file_hides_no_voxel() {
         world_from_cylinder: Isometry3::identity(),
     };
     let result = DistanceQuery {
-        max_distance: 2.0,
+        margin: 2.0,
         method: Method::Search,
     }
     .run(&read, &[Some(cylinder.clone())])
@@ -1070,12 +1070,9 @@ fn a_voxel_at_exactly_the_margin_is_in_range() {
             world_from_cylinder: Isometry3::translation(0.0, 0.0, z),
         };
         let query = |method| {
-            DistanceQuery {
-                max_distance: margin,
-                method,
-            }
-            .run(&map, &[Some(cylinder.clone())])
-            .cylinders[0]
+            DistanceQuery { margin, method }
+                .run(&map, &[Some(cylinder.clone())])
+                .cylinders[0]
         };
         let result = query(Method::Search);
         assert_eq!(result.status, Status::Ok, "at margin {margin}");
@@ -1130,7 +1127,7 @@ fn the_shipped_flange_touching_a_corner_has_one_common_witness() {
             .map(|c| c.expect("every joint is given"))
             .collect();
     let flange = placed.last().expect("the flange").clone();
-    let result = single_on(&map, &flange, config.distance.max_distance);
+    let result = single_on(&map, &flange, config.distance.margin);
     assert!(
         result.in_collision,
         "the flange touches the structure: {result:?}"
@@ -1139,13 +1136,13 @@ fn the_shipped_flange_touching_a_corner_has_one_common_witness() {
         "shipped flange on a corner",
         &map,
         &placed,
-        config.distance.max_distance,
+        config.distance.margin,
     );
 }
 
 fn single_on(map: &OccupancyMap, cylinder: &PlacedCylinder, max_distance: f64) -> CylinderDistance {
     let query = DistanceQuery {
-        max_distance,
+        margin: max_distance,
         method: Method::Search,
     };
     query.run(map, &[Some(cylinder.clone())]).cylinders[0]

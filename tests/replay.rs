@@ -135,7 +135,7 @@ fn violation_spans_are_the_runs_at_or_below_each_threshold() {
         )
         .unwrap();
     let template = samples[0].distances.clone();
-    let mut report = Report::new(&robot, &config.safety, config.distance.max_distance);
+    let mut report = Report::new(&robot, &config.safety, config.distance.margin);
     let n = robot.cylinders().len();
     let series = [0.3, 0.2, 0.15, 0.1, 0.3, f64::INFINITY, 0.05, 0.0];
     for (i, &d) in series.iter().enumerate() {

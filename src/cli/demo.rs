@@ -8,15 +8,15 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 
-use odt::config::{Config, Level, SafetyConfig, NODE_NAME};
-use odt::distance::Status;
-use odt::robot::{JointTrajectory, RobotModel};
-use odt::ros::msg::{CylinderDistance, DistanceArray};
-use odt::ros::names::{NodeNames, RosArgs};
-use odt::ros::player::{play, Answer, PlayerSettings};
-use odt::ros::{DdsSettings, NodeSettings};
+use crate::config::{Config, Level, SafetyConfig, NODE_NAME};
+use crate::distance::Status;
+use crate::robot::{JointTrajectory, RobotModel};
+use crate::ros::msg::{CylinderDistance, DistanceArray};
+use crate::ros::names::{NodeNames, RosArgs};
+use crate::ros::player::{play, Answer, PlayerSettings};
+use crate::ros::{DdsSettings, NodeSettings};
 
-use crate::ParamsArgs;
+use super::args::ParamsArgs;
 
 /// The shipped default, as the repository has it under `config/`.
 const EMBEDDED: &[(&str, &str)] = &[
@@ -100,7 +100,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
     let settings = NodeSettings {
         names: NodeNames::new(NODE_NAME, &RosArgs::default())?,
         dds,
-        log_level: odt::ros::names::LogLevel::Info,
+        log_level: crate::ros::names::LogLevel::Info,
         rosout_logs: true,
         // The node's log would tear the table apart.
         stdout_logs: !table,
@@ -110,7 +110,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
     let node = std::thread::Builder::new()
         .name("odt node".into())
         .spawn(move || {
-            let result = odt::ros::run(&node_config, &settings, node_stopped);
+            let result = crate::ros::run(&node_config, &settings, node_stopped);
             // A node that ends (an error at start-up) ends the demo.
             let _ = node_done.try_send(());
             result
@@ -208,7 +208,7 @@ impl View {
             safety: config.safety.clone(),
             title: format!(
                 "ODT demo: {} {} in the shipped cell, distances from the node over DDS (/distances), margin {} m",
-                robot.brand, robot.model, config.distance.max_distance
+                robot.brand, robot.model, config.distance.margin
             ),
             table,
             lines_drawn: 0,

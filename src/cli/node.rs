@@ -3,11 +3,11 @@
 
 use anyhow::{Context, Result};
 
-use odt::config::{Config, NODE_NAME};
-use odt::ros::names::{NodeNames, RosArgs};
-use odt::ros::{DdsSettings, NodeSettings};
+use crate::config::{Config, NODE_NAME};
+use crate::ros::names::{NodeNames, RosArgs};
+use crate::ros::{DdsSettings, NodeSettings};
 
-use crate::ParamsArgs;
+use super::args::ParamsArgs;
 
 pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
     let ros = RosArgs::parse(ros_args)?;
@@ -46,6 +46,6 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
         rosout_logs: ros.rosout_logs,
         stdout_logs: ros.stdout_logs,
     };
-    odt::ros::run(&config, &settings, stopped)?;
+    crate::ros::run(&config, &settings, stopped)?;
     Ok(())
 }

@@ -10,12 +10,12 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Map};
 
-use odt::config::Config;
-use odt::replay::{
+use crate::config::Config;
+use crate::replay::{
     bag_topics, svg_plot, trajectory_events, BagReader, Event, ReplayError, Replayer, Report,
 };
-use odt::robot::JointTrajectory;
-use odt::whole_file;
+use crate::robot::JointTrajectory;
+use crate::whole_file;
 
 /// Where the motion comes from.
 pub enum Recording {
@@ -96,7 +96,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         }
         Recording::Csv(path) => {
             // The trajectory is checked against the robot before anything else is loaded.
-            let robot = odt::robot::RobotModel::load(&config.robot)?;
+            let robot = crate::robot::RobotModel::load(&config.robot)?;
             let trajectory = JointTrajectory::read_csv(path, &robot)?;
             let bar = progress_bar(trajectory.samples.len() as u64, "samples");
             let counter = bar.clone();
@@ -112,11 +112,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         }
     };
     let mut replayer = Replayer::new(config, &source_name)?;
-    let mut report = Report::new(
-        replayer.robot(),
-        &config.safety,
-        config.distance.max_distance,
-    );
+    let mut report = Report::new(replayer.robot(), &config.safety, config.distance.margin);
     let csv_partial = whole_file::partial_path(request.out_csv);
     let file = std::fs::File::create(&csv_partial)
         .with_context(|| format!("{}", csv_partial.display()))?;
@@ -126,7 +122,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
     let mut samples = Vec::new();
     let mut span: Option<(i64, i64)> = None;
     let processing = Instant::now();
-    let mut write_samples = |samples: &mut Vec<odt::replay::Sample>, report: &mut Report| {
+    let mut write_samples = |samples: &mut Vec<crate::replay::Sample>, report: &mut Report| {
         for sample in samples.drain(..) {
             report.add(&sample);
             writeln!(csv, "{}", Report::csv_row(&sample))?;
@@ -188,7 +184,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             "clouds_integrated".into(),
             json!(replayer.clouds.integrated),
         );
-        let remarks = |r: &odt::replay::Remarks| json!({"count": r.count, "first": r.first});
+        let remarks = |r: &crate::replay::Remarks| json!({"count": r.count, "first": r.first});
         context.insert("clouds_skipped".into(), remarks(&replayer.clouds.skipped));
         context.insert(
             "bad_transforms".into(),

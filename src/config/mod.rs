@@ -294,7 +294,7 @@ impl Config {
         let distance = distance_query(&mut p)?;
         let node = node_config(&mut p)?;
         let clouds = cloud_config(&mut p)?;
-        let safety = safety_config(&mut p, distance.max_distance)?;
+        let safety = safety_config(&mut p, distance.margin)?;
         let mut known: Vec<String> = KNOWN_PARAMETERS.iter().map(|s| s.to_string()).collect();
         for model in &map.cad_models {
             for suffix in CAD_MODEL_PARAMETERS {
@@ -446,7 +446,7 @@ fn distance_query(p: &mut ParamReader) -> Result<DistanceQuery, ConfigError> {
     let names = [Method::Search.name(), Method::BoundingBox.name()];
     let method = p.choice("distance.method", Method::Search.name(), &names)?;
     Ok(DistanceQuery {
-        max_distance,
+        margin: max_distance,
         method: Method::from_name(&method).unwrap_or_default(),
     })
 }

@@ -79,7 +79,7 @@ impl Method {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DistanceQuery {
     /// The margin d: obstacles farther than this are out of range, m, >= 0.
-    pub max_distance: f64,
+    pub margin: f64,
     pub method: Method,
 }
 
@@ -87,7 +87,7 @@ pub struct DistanceQuery {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
     Ok = 0,
-    /// No occupied voxel within `max_distance`.
+    /// No occupied voxel within the margin.
     OutOfRange = 1,
     /// A joint the cylinder depends on has never been received.
     NoPose = 2,
@@ -194,17 +194,15 @@ impl DistanceQuery {
             .map(|c| c.as_ref().map(NarrowCylinder::new))
             .collect();
         let (nearest, voxels_in_region) = match self.method {
-            Method::Search => search::nearest(map, &prepared, self.max_distance),
-            Method::BoundingBox => {
-                bounding_box::nearest(map, cylinders, &prepared, self.max_distance)
-            }
+            Method::Search => search::nearest(map, &prepared, self.margin),
+            Method::BoundingBox => bounding_box::nearest(map, cylinders, &prepared, self.margin),
         };
         let results = cylinders
             .iter()
             .zip(nearest)
             .map(|(cylinder, nearest)| match (cylinder, nearest) {
                 (None, _) => CylinderDistance::without(Status::NoPose),
-                (Some(_), Some(n)) if n.pair.distance <= self.max_distance => CylinderDistance {
+                (Some(_), Some(n)) if n.pair.distance <= self.margin => CylinderDistance {
                     status: Status::Ok,
                     distance: n.pair.distance,
                     in_collision: n.pair.in_collision,
@@ -227,6 +225,6 @@ impl DistanceQuery {
     /// The paper's box for these cylinders: the exact bounds of all placed cylinders, grown by
     /// the margin on every side; `None` when no cylinder is placed.
     pub fn paper_box(&self, cylinders: &[Option<PlacedCylinder>]) -> Option<Aabb> {
-        bounding_box::paper_box(cylinders, self.max_distance)
+        bounding_box::paper_box(cylinders, self.margin)
     }
 }

@@ -363,7 +363,7 @@ impl Tracker {
             report,
             cylinders,
             map_revision: self.map.revision,
-            margin: self.query.max_distance,
+            margin: self.query.margin,
         }
     }
 

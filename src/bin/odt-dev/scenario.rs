@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
-use crate::distance::PlacedCylinder;
+use odt::distance::PlacedCylinder;
 
 /// A scenario file that cannot be used; names the file and the line.
 #[derive(Debug, Error)]

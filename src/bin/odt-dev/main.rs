@@ -1,0 +1,141 @@
+//! `odt-dev`: the developers' tools, kept out of the user's `odt` binary: the distance and map
+//! benchmarks on a peer scenario file, and the CDR round trip the wire tests use.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+use odt::cli::args::ParamsArgs;
+
+mod distance_bench;
+mod map_bench;
+mod scenario;
+mod stats;
+
+/// ODT's developer tools.
+#[derive(Parser)]
+#[command(name = "odt-dev", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Time the distance engine (search and the paper's bounding_box method) on a peer scenario
+    /// file, its map built from the CAD samples as the peer builds it.
+    Bench {
+        #[command(flatten)]
+        params: ParamsArgs,
+        /// The scenario file (`odt_scenario 1`).
+        #[arg(long, value_name = "FILE")]
+        scenario: PathBuf,
+        /// A resolution to measure, m; repeatable (default: the scenario's).
+        #[arg(long = "resolution", value_name = "M")]
+        resolutions: Vec<f64>,
+        /// The margin d, m (default: the scenario's).
+        #[arg(long, value_name = "D")]
+        margin: Option<f64>,
+        /// Repetitions of each configuration's queries.
+        #[arg(long, default_value_t = 9)]
+        reps: usize,
+        /// Trajectory steps between two consecutive configurations.
+        #[arg(long, default_value_t = 100)]
+        steps: usize,
+        /// Where to write the results (JSON).
+        #[arg(long, value_name = "OUT")]
+        json: PathBuf,
+    },
+    /// Time the CAD map build and the depth-cloud insertion on a peer scenario file, as the
+    /// OctoMap peer times them (medians, fresh map each repetition); one JSON line per resolution.
+    MapBench {
+        #[command(flatten)]
+        params: ParamsArgs,
+        /// The scenario file (`odt_scenario 1`).
+        #[arg(long, value_name = "FILE")]
+        scenario: PathBuf,
+        /// A resolution to measure, m; repeatable (default: the scenario's).
+        #[arg(long = "resolution", value_name = "M")]
+        resolutions: Vec<f64>,
+        /// Repetitions of each measurement.
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Also write all results to this JSON file.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+    },
+    /// Decode a CDR sample of a message type the node uses and encode it again (for the wire
+    /// tests): prints the value as JSON, writes the re-encoded bytes.
+    Cdr {
+        /// The ROS 2 type, e.g. sensor_msgs/msg/JointState.
+        #[arg(long = "type")]
+        type_name: String,
+        #[arg(long)]
+        input: PathBuf,
+        #[arg(long)]
+        output: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("odt-dev: error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> Result<()> {
+    match command {
+        Command::Bench {
+            params,
+            scenario,
+            resolutions,
+            margin,
+            reps,
+            steps,
+            json,
+        } => distance_bench::bench(
+            &params.load()?,
+            &distance_bench::BenchRequest {
+                scenario: &scenario,
+                resolutions,
+                margin,
+                reps,
+                steps,
+                json: &json,
+            },
+        ),
+        Command::MapBench {
+            params,
+            scenario,
+            resolutions,
+            reps,
+            json,
+        } => map_bench::bench(
+            &params.load()?,
+            &map_bench::BenchRequest {
+                scenario: &scenario,
+                resolutions,
+                reps,
+                json: json.as_deref(),
+            },
+        ),
+        Command::Cdr {
+            type_name,
+            input,
+            output,
+        } => {
+            let bytes = std::fs::read(&input).with_context(|| format!("{}", input.display()))?;
+            let (value, encoded) = odt::ros::cdr::roundtrip(&type_name, &bytes)
+                .with_context(|| format!("{}", input.display()))?;
+            std::fs::write(&output, encoded).with_context(|| format!("{}", output.display()))?;
+            println!("{}", serde_json::to_string(&value)?);
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,123 @@
+//! `odt robot`: poses from joint values, cylinders derived from a URDF.
+
+use std::io::Write as _;
+use std::path::Path;
+
+use anyhow::Result;
+use nalgebra::Isometry3;
+use serde_json::{json, Value};
+
+use crate::config::Config;
+use crate::robot::{derive_description, RobotError, RobotModel, UrdfRobot};
+
+use super::args::parse_joints;
+
+fn pose_json(pose: &Option<Isometry3<f64>>) -> (Value, Value) {
+    match pose {
+        Some(pose) => {
+            let t = pose.translation.vector;
+            let q = pose.rotation.quaternion();
+            (json!([t.x, t.y, t.z]), json!([q.i, q.j, q.k, q.w]))
+        }
+        None => (Value::Null, Value::Null),
+    }
+}
+
+/// `odt robot poses`: every link's and cylinder's pose for one set of joint values.
+pub fn poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
+    let robot = RobotModel::load(&config.robot)?;
+    let mut out = std::io::stdout().lock();
+    let positions = super::joint_positions(&robot, &parse_joints(joints)?)?;
+    let placement = robot.place(&positions);
+    for (i, (cylinder, pose)) in robot
+        .cylinders()
+        .iter()
+        .zip(&placement.world_from_cylinder)
+        .enumerate()
+    {
+        if pose.is_none() {
+            let missing: Vec<&str> = robot
+                .joints_moving_cylinder(i)
+                .filter(|j| positions.get(robot.tree(), j).is_none())
+                .collect();
+            eprintln!(
+                "odt: warning: cylinder '{}' has no pose: joints never given: {}",
+                cylinder.name,
+                missing.join(", ")
+            );
+        }
+    }
+
+    if as_json {
+        let links: serde_json::Map<String, Value> = robot
+            .tree()
+            .links()
+            .iter()
+            .zip(&placement.world_from_link)
+            .map(|(name, pose)| {
+                let value = match pose_json(pose) {
+                    (Value::Null, _) => Value::Null,
+                    (t, q) => json!({"translation": t, "rotation_xyzw": q}),
+                };
+                (name.clone(), value)
+            })
+            .collect();
+        let cylinders: Vec<Value> = robot
+            .cylinders()
+            .iter()
+            .zip(&placement.world_from_cylinder)
+            .map(|(c, pose)| {
+                let (t, q) = pose_json(pose);
+                json!({"name": c.name, "link": c.link, "radius": c.radius,
+                       "half_height": c.half_height, "translation": t, "rotation_xyzw": q})
+            })
+            .collect();
+        let document =
+            json!({"world_frame": robot.world_frame, "links": links, "cylinders": cylinders});
+        writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
+        return Ok(());
+    }
+
+    writeln!(
+        out,
+        "{} {} in frame '{}': {} cylinders",
+        robot.brand,
+        robot.model,
+        robot.world_frame,
+        robot.cylinders().len()
+    )?;
+    writeln!(
+        out,
+        "{:<20} {:<20} {:>8} {:>8}  {:>30}",
+        "cylinder", "link", "radius", "half_h", "center x y z (m)"
+    )?;
+    for (cylinder, pose) in robot.cylinders().iter().zip(&placement.world_from_cylinder) {
+        let center = match pose {
+            Some(p) => {
+                let t = p.translation.vector;
+                format!("{:>9.4} {:>9.4} {:>9.4}", t.x, t.y, t.z)
+            }
+            None => "no pose".to_string(),
+        };
+        writeln!(
+            out,
+            "{:<20} {:<20} {:>8.4} {:>8.4}  {:>30}",
+            cylinder.name, cylinder.link, cylinder.radius, cylinder.half_height, center
+        )?;
+    }
+    Ok(())
+}
+
+/// Derives cylinders from the URDF; a description in the configuration is not read.
+pub fn cylinders(config: &Config, out: &Path) -> Result<()> {
+    let urdf = UrdfRobot::read(config.robot.urdf.as_ref().ok_or(RobotError::NoUrdf)?)?;
+    let description = derive_description(&urdf, &config.robot.packages, config.robot.mesh_padding)?;
+    description.write(out)?;
+    eprintln!(
+        "odt: wrote {} cylinders of '{}' to {}",
+        description.cylinders.len(),
+        urdf.name,
+        out.display()
+    );
+    Ok(())
+}
