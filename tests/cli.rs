@@ -1,21 +1,17 @@
 //! The `odt robot` command line on the shipped configuration: the JSON shape scripts rely on, and errors that
 //! exit 1 with a message instead of a panic.
 
+mod common;
+
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
 
-fn odt(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_odt"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
+use common::stderr;
 
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
+fn odt(args: &[&str]) -> Output {
+    common::run(common::ODT, args)
 }
 
 const JOINTS: &str = "joint_1=0.3,joint_2=-0.5,joint_3=0.4,joint_4=0.1,joint_5=0.5,joint_6=-0.2";

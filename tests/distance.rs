@@ -2,7 +2,10 @@
 //! projections between the cylinder and each cube, stopped by a support-function lower bound
 //! (a certificate), over every occupied voxel of the map.
 
+mod common;
+
 use std::collections::HashMap;
+use std::ffi::OsStr;
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
@@ -696,20 +699,6 @@ fn a_tree_read_from_a_file_is_searched_like_the_one_written() {
     }
 }
 
-/// Runs `odt` with `args`; its output after checking that it succeeded.
-fn odt_succeeds(args: &[&std::ffi::OsStr]) -> std::process::Output {
-    let output = std::process::Command::new(env!("CARGO_BIN_EXE_odt"))
-        .args(args)
-        .output()
-        .expect("odt runs");
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
-}
-
 /// `odt query --json` on the shipped configuration: the fields of `odt_msgs/DistanceArray`, each
 /// cylinder's distance checked against the reference on the map and poses the library makes of
 /// the same params file.
@@ -734,7 +723,7 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
         args.push(params.as_os_str());
         args.extend(extra.iter().map(std::ffi::OsStr::new));
         args.push("--json".as_ref());
-        serde_json::from_slice::<Value>(&odt_succeeds(&args).stdout).expect("JSON")
+        serde_json::from_slice::<Value>(&common::run_ok(common::ODT, &args).stdout).expect("JSON")
     };
     // joint_6 is not given: the flange (moved by it) has no pose.
     let json = run(&["--joints", &given.join(",")]);
@@ -830,7 +819,7 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
     }
 }
 
-/// `odt bench` on a small scenario written here: the JSON shape benchmarks rely on, and each
+/// `odt-dev bench` on a small scenario written here: the JSON shape benchmarks rely on, and each
 /// cylinder's result against the reference on the map built as the peer builds it.
 #[test]
 fn bench_reports_both_methods_on_a_scenario() {
@@ -899,7 +888,7 @@ fn bench_reports_both_methods_on_a_scenario() {
         std::ffi::OsStr::new("--json"),
         out.as_os_str(),
     ]);
-    odt_succeeds(&args);
+    common::run_ok(common::ODT_DEV, &args);
     let json: Value =
         serde_json::from_slice(&std::fs::read(&out).expect("the JSON file")).expect("JSON");
     let resolutions = json["resolutions"].as_array().expect("resolutions");
@@ -990,19 +979,18 @@ fn bad_distance_parameters_are_named() {
             "did you mean 'distance.max_distance'",
         ),
     ] {
-        let output = std::process::Command::new(env!("CARGO_BIN_EXE_odt"))
-            .args([
-                "query",
-                "--joints",
-                "joint_1=0",
-                "-p",
-                assignment,
-                "--params-file",
-            ])
-            .arg(root.join("config/params.yaml"))
-            .output()
-            .expect("odt runs");
-        let stderr = String::from_utf8_lossy(&output.stderr);
+        let params_file = root.join("config/params.yaml");
+        let args = [
+            OsStr::new("query"),
+            OsStr::new("--joints"),
+            OsStr::new("joint_1=0"),
+            OsStr::new("-p"),
+            OsStr::new(assignment),
+            OsStr::new("--params-file"),
+            params_file.as_os_str(),
+        ];
+        let output = common::run(common::ODT, &args);
+        let stderr = common::stderr(&output);
         assert_eq!(output.status.code(), Some(1), "{assignment}: {stderr}");
         assert!(stderr.contains(expected), "{assignment}: {stderr}");
     }

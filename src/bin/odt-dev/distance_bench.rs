@@ -138,11 +138,7 @@ fn trajectory(configs: &[ScenarioConfig], steps: usize) -> Vec<Vec<Option<Placed
 /// CAD samples as the peer builds it), medians over the repetitions, and a trajectory.
 pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
     let scenario = Scenario::read(request.scenario)?;
-    let resolutions = if request.resolutions.is_empty() {
-        scenario.resolutions.clone()
-    } else {
-        request.resolutions.clone()
-    };
+    let resolutions = scenario.resolutions_or(&request.resolutions);
     let margin = request.margin.unwrap_or(scenario.margin);
     if !(margin.is_finite() && margin >= 0.0) {
         bail!("--margin must be a finite number of metres >= 0, got {margin}");

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 
 use odt::cli::args::ParamsArgs;
 
@@ -22,19 +22,26 @@ struct Cli {
     command: Command,
 }
 
+/// The configuration and the peer scenario a benchmark runs on.
+#[derive(Args)]
+struct ScenarioArgs {
+    #[command(flatten)]
+    params: ParamsArgs,
+    /// The scenario file (`odt_scenario 1`).
+    #[arg(long, value_name = "FILE")]
+    scenario: PathBuf,
+    /// A resolution to measure, m; repeatable (default: the scenario's).
+    #[arg(long = "resolution", value_name = "M")]
+    resolutions: Vec<f64>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Time the distance engine (search and the paper's bounding_box method) on a peer scenario
     /// file, its map built from the CAD samples as the peer builds it.
     Bench {
         #[command(flatten)]
-        params: ParamsArgs,
-        /// The scenario file (`odt_scenario 1`).
-        #[arg(long, value_name = "FILE")]
-        scenario: PathBuf,
-        /// A resolution to measure, m; repeatable (default: the scenario's).
-        #[arg(long = "resolution", value_name = "M")]
-        resolutions: Vec<f64>,
+        input: ScenarioArgs,
         /// The margin d, m (default: the scenario's).
         #[arg(long, value_name = "D")]
         margin: Option<f64>,
@@ -52,13 +59,7 @@ enum Command {
     /// OctoMap peer times them (medians, fresh map each repetition); one JSON line per resolution.
     MapBench {
         #[command(flatten)]
-        params: ParamsArgs,
-        /// The scenario file (`odt_scenario 1`).
-        #[arg(long, value_name = "FILE")]
-        scenario: PathBuf,
-        /// A resolution to measure, m; repeatable (default: the scenario's).
-        #[arg(long = "resolution", value_name = "M")]
-        resolutions: Vec<f64>,
+        input: ScenarioArgs,
         /// Repetitions of each measurement.
         #[arg(long, default_value_t = 5)]
         reps: usize,
@@ -92,35 +93,27 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<()> {
     match command {
         Command::Bench {
-            params,
-            scenario,
-            resolutions,
+            input,
             margin,
             reps,
             steps,
             json,
         } => distance_bench::bench(
-            &params.load()?,
+            &input.params.load()?,
             &distance_bench::BenchRequest {
-                scenario: &scenario,
-                resolutions,
+                scenario: &input.scenario,
+                resolutions: input.resolutions,
                 margin,
                 reps,
                 steps,
                 json: &json,
             },
         ),
-        Command::MapBench {
-            params,
-            scenario,
-            resolutions,
-            reps,
-            json,
-        } => map_bench::bench(
-            &params.load()?,
+        Command::MapBench { input, reps, json } => map_bench::bench(
+            &input.params.load()?,
             &map_bench::BenchRequest {
-                scenario: &scenario,
-                resolutions,
+                scenario: &input.scenario,
+                resolutions: input.resolutions,
                 reps,
                 json: json.as_deref(),
             },

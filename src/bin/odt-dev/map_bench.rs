@@ -35,11 +35,7 @@ fn octomap_memory(stats: &MapStats) -> usize {
 /// depth cloud with ray clearing, each on a fresh map, medians over the repetitions.
 pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
     let scenario = Scenario::read(request.scenario)?;
-    let resolutions = if request.resolutions.is_empty() {
-        scenario.resolutions.clone()
-    } else {
-        request.resolutions.clone()
-    };
+    let resolutions = scenario.resolutions_or(&request.resolutions);
     let reps = request.reps.max(1);
     let to_f32 = |p: &Point3<f64>| Point3::new(p.x as f32, p.y as f32, p.z as f32);
     let cad: Vec<Point3<f32>> = scenario.cad_points.iter().map(to_f32).collect();

@@ -141,6 +141,15 @@ fn pose(q: &[f64], t: &[f64]) -> Option<Isometry3<f64>> {
 }
 
 impl Scenario {
+    /// The resolutions asked for, or the scenario's own when none are.
+    pub fn resolutions_or(&self, requested: &[f64]) -> Vec<f64> {
+        if requested.is_empty() {
+            self.resolutions.clone()
+        } else {
+            requested.to_vec()
+        }
+    }
+
     pub fn read(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
             path: path.to_path_buf(),
