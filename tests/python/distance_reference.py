@@ -6,7 +6,7 @@
   min over the cube of n.x - max over the cylinder of n.x, which no pair of points can beat.
   The pair is found by an exact enumeration of the cube's features (8 vertices; 12 edges, each minimised by
   bisection on the derivative of the convex distance along it; 6 faces through the cylinder's support point
-  along the face normal), with overlap decided by the cylinder's centre lying in the cube or by a point of the
+  along the face normal), with overlap decided by the cylinder's center lying in the cube or by a point of the
   cylinder lying in a face. Alternating projections (the method the Rust tests' reference uses) are the
   fallback when that leaves a gap, and an independent second method for the tests.
 * `nearest_voxel`: the minimum over ALL given voxels, pruned only by certified lower bounds.
@@ -18,7 +18,7 @@ import pathlib
 
 import numpy as np
 
-from conftest import read_description
+from geometry import read_description
 
 # Below this the two solids are taken as touching: the distance is reported as exactly 0.
 TOUCH = 1e-12
@@ -41,7 +41,7 @@ def _split(world_from_cylinder):
 
 
 def _project_local(x, r, h):
-    """The nearest point of the canonical solid cylinder (axis z, centre 0, |z| <= h, radius r)."""
+    """The nearest point of the canonical solid cylinder (axis z, center 0, |z| <= h, radius r)."""
     rho = np.hypot(x[..., 0], x[..., 1])
     outside = rho > r
     s = np.where(outside, r / np.where(outside, rho, 1.0), 1.0)
@@ -75,7 +75,7 @@ def _support_local(m, r, h):
 
 def _gap(n, delta, half, axis, r, h):
     """The certified lower bound along world directions n (normalised here): min over the cube of n.x minus
-    max over the cylinder of n.x, with delta = cube centre - cylinder centre. -inf where n vanishes."""
+    max over the cylinder of n.x, with delta = cube center - cylinder center. -inf where n vanishes."""
     norm = np.linalg.norm(n, axis=-1)
     ok = norm > 0
     n = n / np.where(ok, norm, 1.0)[..., None]
@@ -121,7 +121,7 @@ def _best_gap(d_world, p_local, rot, delta, half, axis, r, h):
 
 def _exact(rot, c, r, h, centers, half):
     """Feature enumeration for M pairs: (upper, p_local, q_local), points in the cylinder's frame."""
-    cc = (centers - c) @ rot  # cube centres in the cylinder's frame
+    cc = (centers - c) @ rot  # cube centers in the cylinder's frame
     ax = rot  # row k: world axis k in the cylinder's frame
     values, ps, qs = [], [], []
 
@@ -183,7 +183,7 @@ def _exact(rot, c, r, h, centers, half):
         ps.append(x[:, None])
         qs.append(x[:, None])
 
-    # The cylinder's centre inside the cube: overlap.
+    # The cylinder's center inside the cube: overlap.
     inside = (np.abs(c - centers) <= half[:, None]).all(axis=1)
     values.append(np.where(inside, 0.0, np.inf)[:, None])
     ps.append(np.zeros((len(cc), 1, 3)))
@@ -230,7 +230,7 @@ def pair_bounds(world_from_cylinder, radius, half_height, centers, edges, method
     """Certified bounds for M cylinder-cube pairs at once: (lower (M,), upper (M,), p_cyl (M,3), p_cube (M,3)).
 
     method "exact": the feature enumeration, then alternating projections where a gap remains;
-    method "alternating": alternating projections only (from the cube point nearest the cylinder's centre),
+    method "alternating": alternating projections only (from the cube point nearest the cylinder's center),
     the same budget, as an independent check of the other."""
     rot, c = _split(world_from_cylinder)
     r, h = float(radius), float(half_height)
@@ -270,7 +270,7 @@ def pair_bounds(world_from_cylinder, radius, half_height, centers, edges, method
 
 
 def cylinder_cube_distance(world_from_cylinder, radius, half_height, cube_center, cube_edge, method="exact"):
-    """Certified distance between a solid cylinder (its frame's z axis, centred on its origin, +-half_height)
+    """Certified distance between a solid cylinder (its frame's z axis, centered on its origin, +-half_height)
     and a solid axis-aligned cube: (lower, upper, p_cyl, p_cube) with upper = |p_cyl - p_cube|, p_cyl in the
     cylinder and p_cube in the cube; (0, 0, p, p) when they overlap or touch (closer than 1e-12 m)."""
     lower, upper, p, q = pair_bounds(world_from_cylinder, radius, half_height,
@@ -299,11 +299,11 @@ class Nearest:
 
 
 def _cheap_bounds(rot, c, r, h, centers, half):
-    """Certified bounds for every voxel from two alternating-projection steps started at its centre."""
+    """Certified bounds for every voxel from two alternating-projection steps started at its center."""
     axis = rot[:, 2]
     delta = centers - c
     p0 = _project_local(delta @ rot, r, h) @ rot.T
-    # The cube lies in the ball of its half diagonal around its centre.
+    # The cube lies in the ball of its half diagonal around its center.
     lower = np.linalg.norm(delta - p0, axis=1) - np.sqrt(3.0) * half
     q = np.clip(p0, delta - half[:, None], delta + half[:, None])
     for _ in range(2):
@@ -319,8 +319,8 @@ def nearest_voxel(world_from_cylinder, radius, half_height, centers, edges, marg
     """The voxel nearest to the cylinder, by brute force over all voxels, or None when none is within `margin`
     (every voxel's certified lower bound is above margin + 1e-12 m) or there are no voxels.
 
-    Every voxel gets cheap certified bounds (two alternating-projection steps from its centre, the support gap
-    along their direction, the distance of its centre minus its half diagonal). Voxels then get the certified
+    Every voxel gets cheap certified bounds (two alternating-projection steps from its center, the support gap
+    along their direction, the distance of its center minus its half diagonal). Voxels then get the certified
     pair computation in the order of their cheap lower bound while that is below the best certified lower
     bound found so far (less 1e-12 m) and below the best upper bound: a voxel above the best upper bound cannot
     be the nearest, and one above the best lower bound cannot lower it, so [lower, upper] still holds the true
@@ -377,7 +377,7 @@ def nearest_voxel(world_from_cylinder, radius, half_height, centers, edges, marg
 
 def occupied_voxels_from_tree(tree):
     """(centers (N,3), edges (N,)) of the occupied leaves of an octomap-python OcTree; a pruned leaf is one
-    bigger cube. Centres are OctoMap's double coordinates (getX/Y/Z), not the float32 getCoordinate."""
+    bigger cube. Centers are OctoMap's double coordinates (getX/Y/Z), not the float32 getCoordinate."""
     centers, edges = [], []
     for leaf in tree.begin_leafs():
         if tree.isNodeOccupied(leaf):

@@ -1,6 +1,7 @@
 """The real `odt run` node in a child process, and a Cyclone DDS client that plays the rclpy test script:
-publishes joint states, collects what the node publishes. Used by the node tests and the latency benchmark;
-every user runs inside tests/netns-run (ros_wire refuses DDS anywhere else)."""
+publishes joint states, collects what the node publishes, calls its save_map service, reads its diagnostics.
+Used by the node tests and the latency benchmark; every user runs inside tests/netns-run (ros_wire refuses
+DDS anywhere else)."""
 import os
 import pathlib
 import signal
@@ -103,6 +104,17 @@ class Client:
         got = [s for s in self.distance_reader.take(N=100_000) if not isinstance(s, w.InvalidSample)]
         self.taken.extend(got)
         return got
+
+
+def save_map(dds, service, path):
+    """Calls the node's save_map service (`service`, its full name) for `path`; returns the reply."""
+    client = w.ServiceClient(dds, service, w.SaveMap_Request, w.SaveMap_Response)
+    return client.call(str(path), timeout=TIMEOUT)
+
+
+def diagnostics_values(status):
+    """A DiagnosticStatus's key/value pairs as a dict."""
+    return {kv.key: kv.value for kv in status.values}
 
 
 def wait_until(predicate, timeout=TIMEOUT, step=0.05):

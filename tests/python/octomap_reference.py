@@ -38,11 +38,11 @@ def read_tree(path):
 
 
 def leaves(tree):
-    """{(centre rounded to 1e-7, depth): log-odds} of every known leaf."""
+    """{(center rounded to 1e-7, depth): log-odds} of every known leaf."""
     out = {}
     for it in tree.begin_leafs():
-        centre = tuple(np.round(np.asarray(it.getCoordinate(), dtype=np.float64), 7))
-        out[(centre, it.getDepth())] = it.getValue()
+        center = tuple(np.round(np.asarray(it.getCoordinate(), dtype=np.float64), 7))
+        out[(center, it.getDepth())] = it.getValue()
     return out
 
 

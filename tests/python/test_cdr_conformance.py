@@ -10,7 +10,7 @@ import random
 import pytest
 
 import ros_wire as w
-from conftest import run_odt
+from odt_cli import run_odt
 from wire_reference import random_struct, rosbags_name, store, to_rosbags
 
 # The types of `odt cdr` (those the node uses on the wire; their nested types come with them).

@@ -12,10 +12,11 @@ import pytest
 
 import cloud_reference as cr
 import ros_wire as w
+from distance_checks import check_distances
 from distance_reference import cylinder_world_poses, occupied_voxels_from_bt
-from node_harness import SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, TIMEOUT, Client, OdtNode
+from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, TIMEOUT, Client, OdtNode,
+                          diagnostics_values)
 from octomap_reference import octomap_insert, read_scan
-from test_node import check_distances, diagnostics_values
 
 CLOUD_TOPIC = "/camera/points"
 # Rotation by 180 degrees about z, and binary-fraction translations: every transformed coordinate is exact in
@@ -182,7 +183,7 @@ def test_any_cloud_layout_gives_the_same_map(sensor, tmp_path, pcl_scan, layout)
 
 
 def test_a_new_map_is_published_and_answered_with_the_last_joint_state(sensor, tmp_path):
-    """occupied_voxels carries the occupied cells' centres (those of the saved map), and the distances are
+    """occupied_voxels carries the occupied cells' centers (those of the saved map), and the distances are
     computed again on the new map with the joint state already answered: the first DistanceArray of the new
     revision carries the stamp of one answered on the old map."""
     sensor = sensor(write_params(tmp_path / "p.yaml"))
@@ -196,10 +197,10 @@ def test_a_new_map_is_published_and_answered_with_the_last_joint_state(sensor, t
     got = old + w.take_until(reader, lambda got: any(m.map_revision == 2 for m in got))
     first_new = next(m for m in got if m.map_revision == 2)
     assert any(m.map_revision == 1 and m.header.stamp == first_new.header.stamp for m in got)
-    centres = cr.unpack_xyz(w.take_until(voxels, lambda got: any(c.width > 0 for c in got))[-1])
+    centers = cr.unpack_xyz(w.take_until(voxels, lambda got: any(c.width > 0 for c in got))[-1])
     saved, _edges = occupied_voxels_from_bt(save(sensor.dds, tmp_path / "map.bt"))
     key = lambda a: sorted(map(tuple, np.round(a, 4)))  # noqa: E731
-    assert key(centres) == key(saved)
+    assert key(centers) == key(saved)
 
 
 def wall(x, y0, y1, z0, z1, step=0.01):

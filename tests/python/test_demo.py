@@ -16,12 +16,11 @@ import pytest
 from ruamel.yaml import YAML
 
 import ros_wire as w
+from distance_checks import SHIPPED_MARGIN, DistanceCheck, check_distances
 from distance_reference import occupied_voxels_from_bt
-from node_harness import REPO, SHIPPED_JOINTS, TIMEOUT, LoggedProcess, wait_until
-from test_node import SHIPPED_MARGIN, check_distances, save_map
+from node_harness import REPO, SHIPPED_JOINTS, SHIPPED_PARAMS, TIMEOUT, LoggedProcess, save_map, wait_until
 
 SHIPPED_TRAJECTORY = REPO / "config" / "trajectories" / "demo.csv"
-SHIPPED_PARAMS = REPO / "config" / "params.yaml"
 LINE = re.compile(r"^stamp=(\d+)\.(\d{9}) t=(\S+) revision=(\d+) closest=(\S+) min_distance=(\S+) \|(.*)$")
 
 
@@ -123,11 +122,11 @@ def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_dis
     voxels = occupied_voxels_from_bt(saved)
     answered = [m for m in received if (m.header.stamp.sec, m.header.stamp.nanosec) in by_stamp]
     assert len(answered) >= 0.9 * len(received) > 0
-    ambiguous = 0
+    checked = DistanceCheck()
     for message in answered[:: max(1, len(answered) // 40)]:
         state = by_stamp[(message.header.stamp.sec, message.header.stamp.nanosec)]
-        ambiguous += check_distances(message, dict(zip(state.name, state.position)), voxels, SHIPPED_MARGIN)
-    assert ambiguous <= 2
+        checked += check_distances(message, dict(zip(state.name, state.position)), voxels, SHIPPED_MARGIN)
+    assert checked.ambiguous <= 2, checked
 
 
 def test_the_table_is_drawn_in_place_on_a_terminal(odt_bin, tmp_path):

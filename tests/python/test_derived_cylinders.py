@@ -6,7 +6,8 @@ import pytest
 import trimesh
 import yourdfpy
 
-from conftest import read_description, run_odt
+from geometry import read_description
+from odt_cli import run_odt
 
 INSIDE_TOLERANCE_M = 1e-9
 

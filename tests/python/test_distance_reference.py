@@ -7,9 +7,9 @@ import numpy as np
 import octomap
 import pytest
 
-from conftest import rpy_to_matrix
 from distance_reference import (cylinder_cube_distance, cylinder_world_poses, nearest_voxel,
                                 occupied_voxels_from_bt, pair_bounds)
+from geometry import rpy_to_matrix
 
 GAP = 1e-9  # the certificate the wire tests rely on: upper - lower, metres
 EXACT = 1e-12  # agreement with a closed form, metres (on top of 1e-15 relative rounding)
@@ -103,14 +103,14 @@ def test_overlapping_is_zero():
     r, h = 0.2, 0.5
     m = pose(random_rotation(np.random.default_rng(1)), (0.3, 0.1, -0.2))
     axis = m[:3, 2]
-    # The cube's centre in the cylinder; the cylinder inside a big cube; touching face to side.
+    # The cube's center in the cylinder; the cylinder inside a big cube; touching face to side.
     check_closed_form(m, r, h, m[:3, 3] + 0.3 * axis, 0.05, 0.0)
     check_closed_form(m, r, h, m[:3, 3] + 0.01, 5.0, 0.0)
     check_closed_form(pose(translation=(0, 0, 0)), r, h, (r + 0.5, 0.0, 0.0), 1.0, 0.0)
     # A cap poking 1 mm into the middle of a big cube's face: no edge or vertex of the cube touches it,
-    # and the cylinder's centre is outside.
+    # and the cylinder's center is outside.
     check_closed_form(pose(), r, h, (0.0, 0.0, h - 1e-3 + 2.0), 4.0, 0.0)
-    # A thin skewer through two opposite faces, its centre outside the cube.
+    # A thin skewer through two opposite faces, its center outside the cube.
     skewer = pose(rpy_to_matrix(0.0, np.pi / 2, 0.0), (0.0, 0.0, 0.0))
     check_closed_form(skewer, 0.01, 2.0, (0.9, 0.0, 0.0), 0.4, 0.0)
 

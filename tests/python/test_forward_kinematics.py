@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import yourdfpy
 
-from conftest import pose_matrix, read_description, rotation_angle, rpy_to_matrix, run_odt
+from geometry import pose_matrix, read_description, rotation_angle, rpy_to_matrix
+from odt_cli import run_odt
 
 ROBOTS = {
     "ur5": "robots/ur_description/urdf/ur5_robot.urdf",

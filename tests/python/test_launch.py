@@ -17,7 +17,7 @@ import types
 import pytest
 
 import ros_wire as w
-from conftest import read_description
+from geometry import read_description
 from node_harness import (REPO, SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, TIMEOUT, Client,
                           LoggedProcess)
 

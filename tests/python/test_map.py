@@ -8,9 +8,10 @@ import octomap
 import pytest
 import trimesh
 
-from conftest import run_odt, rpy_to_matrix
+from geometry import rpy_to_matrix
 from octomap_reference import (leaves, occupied_cells, octomap_insert, point_triangle_distance,
                                read_scan, read_tree, write_ascii_pcd)
+from odt_cli import run_odt
 
 
 def same_bytes(a, b):
@@ -219,12 +220,12 @@ def test_voxelization_covers_the_surface_and_nothing_far_from_it(
     keys = np.floor(surface * (1.0 / resolution)).astype(np.int64)
     missing = [tuple(k) for k in keys if tuple(k) not in cells]
     assert not missing, f"{len(missing)} surface points in unoccupied cells, e.g. {missing[:3]}"
-    # Tight: every occupied cell touches the surface, so its centre is within half a diagonal
+    # Tight: every occupied cell touches the surface, so its center is within half a diagonal
     # (checked on a random sample of the cells: the brute-force distance is quadratic).
     cell_array = np.array(sorted(cells), dtype=np.float64)
     picked = np.random.default_rng(5).permutation(len(cell_array))[:4000]
-    centres = (cell_array[picked] + 0.5) * resolution
-    distance = point_triangle_distance(centres, triangles)
+    centers = (cell_array[picked] + 0.5) * resolution
+    distance = point_triangle_distance(centers, triangles)
     assert distance.max() <= np.sqrt(3) / 2 * resolution + 1e-9, distance.max()
 
 
@@ -241,7 +242,7 @@ def test_solid_fill_occupies_the_inside_of_a_closed_mesh(odt_bin, hpp_meshes, tm
         run_odt(odt_bin, "map", "build", "--params-file", params, "--out", tmp_path / f"fill_{fill}.ot")
     hollow = {tuple(c) for c in occupied_cells(read_tree(tmp_path / "fill_False.ot"))}
     solid = {tuple(c) for c in occupied_cells(read_tree(tmp_path / "fill_True.ot"))}
-    # Independent inside test: cell centres taken back into the box's frame.
+    # Independent inside test: cell centers taken back into the box's frame.
     lo, hi = mesh.bounds[0] * scale, mesh.bounds[1] * scale
     rotation = rpy_to_matrix(*rpy)
     grid = np.array(sorted(solid | hollow), dtype=np.float64)
@@ -253,7 +254,7 @@ def test_solid_fill_occupies_the_inside_of_a_closed_mesh(odt_bin, hpp_meshes, tm
     inside = np.all((local > lo) & (local < hi), axis=1)
     inside_cells = {tuple(c) for c in all_cells[inside].astype(np.int64)}
     assert len(inside_cells) > 20_000
-    assert inside_cells <= solid, "every cell centred inside the solid is occupied"
+    assert inside_cells <= solid, "every cell centered inside the solid is occupied"
     assert len(inside_cells - hollow) > 10_000, "without the fill, the inside stays unknown"
     assert hollow <= solid and solid - hollow <= inside_cells | hollow
 
@@ -276,9 +277,9 @@ def test_sampling_is_seeded_and_reproduces_the_requested_count(odt_bin, hpp_mesh
     assert abs(samples - 50_000) <= 5 * np.sqrt(triangles) + 1
     # Sampled cells are surface cells: within half a diagonal of the triangles.
     triangles_world, _ = world_triangles(mesh_path, [1, 1, 1], [0, 0, 0], [0, 0, 0])
-    centres = (occupied_cells(read_tree(tmp_path / "a.ot")) + 0.5) * 0.02
-    centres = centres[np.random.default_rng(5).permutation(len(centres))[:4000]]
-    assert point_triangle_distance(centres, triangles_world).max() <= np.sqrt(3) / 2 * 0.02 + 1e-6
+    centers = (occupied_cells(read_tree(tmp_path / "a.ot")) + 0.5) * 0.02
+    centers = centers[np.random.default_rng(5).permutation(len(centers))[:4000]]
+    assert point_triangle_distance(centers, triangles_world).max() <= np.sqrt(3) / 2 * 0.02 + 1e-6
 
 
 def test_static_cad_cells_survive_sensor_rays_unless_disabled(odt_bin, hpp_meshes, pcl_scan, tmp_path):

@@ -16,16 +16,10 @@ import numpy as np
 import pytest
 
 import ros_wire as w
-from distance_reference import cylinder_world_poses, nearest_voxel, occupied_voxels_from_bt, read_octree
-from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, TIMEOUT, Client, OdtNode,
-                          wait_until)
-
-# ODT's distances are certified: never above the true distance, at most 1e-9 m below it.
-ACCURACY = 1e-9
-# Points are compared with this slack for rounding (the geometry is in metres, at most a few metres out).
-POINT_SLACK = 1e-9
-SHIPPED_MARGIN = 0.5
-WORLD_FRAME = "world"
+from distance_checks import SHIPPED_MARGIN, WORLD_FRAME, DistanceCheck, check_distances, point
+from distance_reference import cylinder_world_poses, occupied_voxels_from_bt, read_octree
+from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, Client, OdtNode,
+                          diagnostics_values, save_map, wait_until)
 
 
 @pytest.fixture
@@ -66,79 +60,6 @@ def random_configurations(n, seed):
     return configs
 
 
-def save_map(dds, service, path):
-    client = w.ServiceClient(dds, service, w.SaveMap_Request, w.SaveMap_Response)
-    reply = client.call(str(path), timeout=TIMEOUT)
-    return reply
-
-
-def point(p):
-    return np.array([p.x, p.y, p.z])
-
-
-def is_nan_point(p):
-    return all(math.isnan(v) for v in (p.x, p.y, p.z))
-
-
-def check_distances(message, positions, voxels, margin, stats=None):
-    """Every cylinder of `message` against the reference at `positions` (a dict of the joints given so
-    far). Returns the number of cylinders whose within-margin decision the reference leaves open."""
-    centers, edges = voxels
-    reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
-    assert message.header.frame_id == WORLD_FRAME
-    assert [c.cylinder for c in message.cylinders] == [r["name"] for r in reference]
-    assert [c.link for c in message.cylinders] == [r["link"] for r in reference]
-    assert message.max_distance == margin
-    assert math.isfinite(message.latency) and message.latency > 0
-    ambiguous = 0
-    ok = []
-    for got, ref in zip(message.cylinders, reference):
-        pose = ref["world_from_cylinder"]
-        if pose is None:
-            assert got.status == w.CylinderDistance.NO_POSE, got
-            assert math.isnan(got.distance) and not got.in_collision
-            assert is_nan_point(got.cylinder_point) and is_nan_point(got.obstacle_point)
-            continue
-        nearest = nearest_voxel(pose, ref["radius"], ref["half_height"], centers, edges, margin)
-        if nearest is None:
-            assert got.status == w.CylinderDistance.OUT_OF_RANGE, (got, ref["name"])
-            assert got.distance == math.inf and not got.in_collision
-            assert is_nan_point(got.cylinder_point) and is_nan_point(got.voxel_center)
-            assert math.isnan(got.voxel_size)
-            continue
-        if nearest.ambiguous:
-            ambiguous += 1
-            continue
-        assert got.status == w.CylinderDistance.OK, (got, ref["name"], nearest.lower)
-        assert nearest.lower - ACCURACY <= got.distance <= nearest.upper + 1e-12, (ref["name"], got.distance,
-                                                                                 nearest.lower, nearest.upper)
-        assert got.in_collision == (got.distance == 0.0)
-        if got.in_collision:
-            assert nearest.lower <= 1e-12
-        # The witness on the cylinder lies in the cylinder, the one on the voxel in the voxel, and they are
-        # the distance apart.
-        local = np.linalg.inv(pose) @ np.append(point(got.cylinder_point), 1.0)
-        assert abs(local[2]) <= ref["half_height"] + POINT_SLACK
-        assert math.hypot(local[0], local[1]) <= ref["radius"] + POINT_SLACK
-        center, size = point(got.voxel_center), got.voxel_size
-        assert np.all(np.abs(point(got.obstacle_point) - center) <= size / 2 + POINT_SLACK)
-        assert abs(np.linalg.norm(point(got.cylinder_point) - point(got.obstacle_point)) - got.distance) \
-            <= POINT_SLACK
-        # The reported voxel is an occupied leaf of the map, one of those that can be the nearest.
-        matches = np.flatnonzero((np.abs(centers - center).max(axis=1) <= 1e-9) & (np.abs(edges - size) <= 1e-9))
-        assert len(matches) == 1, (ref["name"], center, size)
-        assert matches[0] in set(nearest.candidates.tolist()), ref["name"]
-        ok.append((got.distance, got.cylinder))
-        if stats is not None:
-            stats["ok"] += 1
-    if ok:
-        assert message.min_distance == min(ok)[0]
-        assert message.closest_cylinder in {name for d, name in ok if d == min(ok)[0]}
-    else:
-        assert message.min_distance == math.inf and message.closest_cylinder == ""
-    return ambiguous
-
-
 @pytest.mark.parametrize("margin", [SHIPPED_MARGIN, 1.5])
 def test_every_published_distance_equals_the_reference(nodes, dds, tmp_path, margin):
     extra = [] if margin == SHIPPED_MARGIN else ["-p", f"distance.max_distance:={margin}"]
@@ -149,14 +70,13 @@ def test_every_published_distance_equals_the_reference(nodes, dds, tmp_path, mar
     assert reply.success, reply.message
     voxels = occupied_voxels_from_bt(tmp_path / "map.bt")
     assert len(voxels[0]) > 1000
-    stats = {"ok": 0}
-    ambiguous = 0
+    checked = DistanceCheck()
     for positions in random_configurations(14, seed=f"node-{margin}"):
         message = client.ask(SHIPPED_JOINTS, [positions[j] for j in SHIPPED_JOINTS])
         assert message.map_revision == 1
-        ambiguous += check_distances(message, positions, voxels, margin, stats)
+        checked += check_distances(message, positions, voxels, margin)
     # The configurations reach the structure: most cylinders near it are checked, none left open.
-    assert stats["ok"] >= 5 and ambiguous == 0, (stats, ambiguous)
+    assert checked.ok >= 5 and checked.ambiguous == 0, checked
     assert "tracking 7 cylinders" in node.output()
 
 
@@ -269,10 +189,6 @@ def test_reliable_and_best_effort_publishers_are_answered(nodes, dds, reliable):
     for k in range(5):
         message = client.ask(SHIPPED_JOINTS, [0.1 * k] * 6)
         assert len(message.cylinders) == 7
-
-
-def diagnostics_values(status):
-    return {kv.key: kv.value for kv in status.values}
 
 
 def test_bad_joint_states_are_dropped_and_counted_and_the_node_goes_on(nodes, dds, tmp_path):

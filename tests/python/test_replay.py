@@ -15,12 +15,14 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 import cloud_reference as cr
 import ros_wire as w
-from conftest import read_description, run_odt
+import skip_report
+from distance_checks import ACCURACY, POINT_SLACK, SHIPPED_MARGIN, WORLD_FRAME
 from distance_reference import (cylinder_world_poses, nearest_voxel, occupied_voxels_from_bt,
                                 occupied_voxels_from_tree)
+from geometry import read_description
 from node_harness import SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF
 from octomap_reference import leaves, read_tree
-from test_node import ACCURACY, POINT_SLACK, SHIPPED_MARGIN, WORLD_FRAME
+from odt_cli import run_odt
 from wire_reference import store, to_rosbags
 
 DEMO = SHIPPED_PARAMS.parent / "trajectories" / "demo.csv"
@@ -81,7 +83,7 @@ def demo_motion():
 class Ref:
     """The reference for one cylinder at one sample. kind: "ok" (the distance is in [lower, upper]), "out"
     (no voxel within the margin), "open" (within the margin or not is not certain; lower bounds it) or
-    "nopose". `candidates`: (centres, edges) of the voxels that may be the nearest."""
+    "nopose". `candidates`: (centers, edges) of the voxels that may be the nearest."""
     kind: str
     lower: float
     upper: float
@@ -90,7 +92,7 @@ class Ref:
 
 def could_be_within(entry, centers, edges, bound):
     """Which voxels may be within `bound` of the cylinder: the cube lies in the ball of its half diagonal
-    around its centre, the cylinder in the ball of radius hypot(r, h) around its own."""
+    around its center, the cylinder in the ball of radius hypot(r, h) around its own."""
     pose = entry["world_from_cylinder"]
     reach = math.hypot(entry["radius"], entry["half_height"])
     gap = np.linalg.norm(centers - pose[:3, 3], axis=1) - np.sqrt(3.0) / 2 * edges - reach
@@ -115,7 +117,8 @@ def reference_distance(entry, voxels, margin=SHIPPED_MARGIN):
 
 
 def check_row(values, refs, where):
-    """One CSV row's distances against the reference; returns how many the reference leaves open."""
+    """One CSV row's distances against the reference; returns how many the reference leaves open (of those,
+    only the lower bound is checked), recorded in skip_report too."""
     assert len(values) == len(refs) == len(CYLINDER_NAMES)
     left_open = 0
     for name, value, ref in zip(CYLINDER_NAMES, values, refs):
@@ -128,6 +131,7 @@ def check_row(values, refs, where):
             assert value == math.inf or value >= ref.lower - ACCURACY, (where, name, value, ref)
         else:
             assert ref.lower - ACCURACY <= value <= ref.upper + 1e-12, (where, name, value, ref)
+    skip_report.record("check_row: within the margin or not, undecidable (lower bound checked only)", left_open)
     return left_open
 
 
@@ -278,7 +282,7 @@ def check_summary_against(summary, times_ns, values, refs, poses, voxels, time_t
     assert [c["name"] for c in summary["cylinders"]] == CYLINDER_NAMES
     assert [c["link"] for c in summary["cylinders"]] == CYLINDER_LINKS
     centers, edges = voxels
-    total_spans, straddling = 0, 0
+    total_spans, straddling, open_minima = 0, 0, 0
     for i, c in enumerate(summary["cylinders"]):
         name = c["name"]
         column = values[:, i]
@@ -317,6 +321,9 @@ def check_summary_against(summary, times_ns, values, refs, poses, voxels, time_t
         if column_refs[k].kind == "ok":
             candidates, sizes = column_refs[k].candidates
             assert np.any((np.abs(candidates - center).max(axis=1) <= 1e-9) & (np.abs(sizes - size) <= 1e-9)), name
+        else:
+            # The reference leaves that sample open: it names no candidates to find the voxel among.
+            open_minima += 1
         assert c["in_collision"] == (c["min_distance"] == 0.0)
         # The violation spans, recomputed from the reference.
         expected = []
@@ -336,6 +343,10 @@ def check_summary_against(summary, times_ns, values, refs, poses, voxels, time_t
         for g, e in zip(got, expected):
             assert g[1] == pytest.approx(e[1], abs=time_tolerance) and g[2] == pytest.approx(e[2], abs=time_tolerance)
         total_spans += len(got)
+    skip_report.record("check_summary_against: threshold straddled by the reference, ODT's distance decided",
+                       straddling)
+    skip_report.record("check_summary_against: minimum at an open sample, its voxel not checked against "
+                       "the candidates", open_minima)
     assert straddling <= MAX_OPEN
     assert summary["violated"] == (total_spans > 0)
     return total_spans
@@ -575,8 +586,9 @@ def test_a_joint_never_recorded_leaves_its_cylinders_unverified(odt_bin, tmp_pat
     assert str(bag) in result.stderr
     _header, times, values = read_output_csv(out["csv"])
     assert len(times) == count
-    for k in range(count):
-        check_row(values[k], [reference_distance(e, cad_map[1]) for e in placed[k]], times[k])
+    left_open = sum(check_row(values[k], [reference_distance(e, cad_map[1]) for e in placed[k]], times[k])
+                    for k in range(count))
+    assert left_open <= MAX_OPEN
     summary = json.loads(out["summary"].read_text())
     assert summary["unverified_samples"] == count
     flange = summary["cylinders"][CYLINDER_NAMES.index("flange")]
