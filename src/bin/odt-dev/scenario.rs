@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
-use crate::distance::PlacedCylinder;
+use odt::distance::PlacedCylinder;
 
 /// A scenario file that cannot be used; names the file and the line.
 #[derive(Debug, Error)]
@@ -18,7 +18,7 @@ pub struct ScenarioError {
     pub message: String,
 }
 
-/// An oriented box of the CAD model: centre, half extents along its axes, orientation.
+/// An oriented box of the CAD model: center, half extents along its axes, orientation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Beam {
     pub world_from_box: Isometry3<f64>,

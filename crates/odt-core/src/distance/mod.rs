@@ -3,7 +3,7 @@
 //! with the closest points.
 //!
 //! Two methods give one answer. `BoundingBox` is the seed paper's Algorithm 1: the occupied
-//! voxels whose centres lie in the cylinders' bounding box grown by the margin, the narrow phase
+//! voxels whose centers lie in the cylinders' bounding box grown by the margin, the narrow phase
 //! against each. `Search` walks the octree nearest first and never runs the narrow phase on a
 //! node that cannot beat the best distance found so far. Every distance is certified: never
 //! above the true distance, and at most 1e-10 m below it (1e-9 m for the rare pair that
@@ -53,7 +53,7 @@ pub enum Method {
     /// Nearest first over the octree, exact over the whole map (the default).
     #[default]
     Search,
-    /// The seed paper's method: only the voxels whose centres lie in the cylinders' bounding box
+    /// The seed paper's method: only the voxels whose centers lie in the cylinders' bounding box
     /// grown by the margin.
     BoundingBox,
 }
@@ -79,7 +79,7 @@ impl Method {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DistanceQuery {
     /// The margin d: obstacles farther than this are out of range, m, >= 0.
-    pub max_distance: f64,
+    pub margin: f64,
     pub method: Method,
 }
 
@@ -87,7 +87,7 @@ pub struct DistanceQuery {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
     Ok = 0,
-    /// No occupied voxel within `max_distance`.
+    /// No occupied voxel within the margin.
     OutOfRange = 1,
     /// A joint the cylinder depends on has never been received.
     NoPose = 2,
@@ -194,17 +194,15 @@ impl DistanceQuery {
             .map(|c| c.as_ref().map(NarrowCylinder::new))
             .collect();
         let (nearest, voxels_in_region) = match self.method {
-            Method::Search => search::nearest(map, &prepared, self.max_distance),
-            Method::BoundingBox => {
-                bounding_box::nearest(map, cylinders, &prepared, self.max_distance)
-            }
+            Method::Search => search::nearest(map, &prepared, self.margin),
+            Method::BoundingBox => bounding_box::nearest(map, cylinders, &prepared, self.margin),
         };
         let results = cylinders
             .iter()
             .zip(nearest)
             .map(|(cylinder, nearest)| match (cylinder, nearest) {
                 (None, _) => CylinderDistance::without(Status::NoPose),
-                (Some(_), Some(n)) if n.pair.distance <= self.max_distance => CylinderDistance {
+                (Some(_), Some(n)) if n.pair.distance <= self.margin => CylinderDistance {
                     status: Status::Ok,
                     distance: n.pair.distance,
                     in_collision: n.pair.in_collision,
@@ -227,6 +225,6 @@ impl DistanceQuery {
     /// The paper's box for these cylinders: the exact bounds of all placed cylinders, grown by
     /// the margin on every side; `None` when no cylinder is placed.
     pub fn paper_box(&self, cylinders: &[Option<PlacedCylinder>]) -> Option<Aabb> {
-        bounding_box::paper_box(cylinders, self.max_distance)
+        bounding_box::paper_box(cylinders, self.margin)
     }
 }
