@@ -219,21 +219,21 @@ fn a_map_only_configuration_loads_and_the_robot_then_asks_for_its_urdf() {
 }
 
 #[test]
-fn every_parameter_is_documented_in_the_shipped_file_and_the_readme() {
+fn every_parameter_is_documented_in_the_shipped_file_and_the_configuration_page() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let mut shipped = Parameters::default();
     shipped
         .read_file(&root.join("config/params.yaml"), NODE_NAME)
         .unwrap();
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let page = std::fs::read_to_string(root.join("docs/configuration.md")).unwrap();
     for name in odt::config::KNOWN_PARAMETERS {
         assert!(
             shipped.get(name).is_some(),
             "{name} is not in config/params.yaml"
         );
         assert!(
-            readme.contains(&format!("`{name}`")),
-            "{name} is not in README.md"
+            page.contains(&format!("`{name}`")),
+            "{name} is not in docs/configuration.md"
         );
     }
 }

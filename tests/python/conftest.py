@@ -1,4 +1,4 @@
-"""pytest fixtures and hooks only: the odt binary and the real test data from the environment tests/run
+"""pytest fixtures and hooks only: the odt and odt-dev binaries and the real test data from the environment tests/run
 sets, and the end-of-run report of the cases checks skipped. Shared helpers live in their own modules
 (geometry, odt_cli, node_harness, distance_checks, skip_report)."""
 import os
@@ -19,6 +19,12 @@ def _env_path(name):
 @pytest.fixture(scope="session")
 def odt_bin():
     return _env_path("ODT_BIN")
+
+
+@pytest.fixture(scope="session")
+def odt_dev_bin():
+    """The developers' binary (odt-dev: the CDR round trip the wire tests use)."""
+    return _env_path("ODT_DEV_BIN")
 
 
 @pytest.fixture(scope="session")

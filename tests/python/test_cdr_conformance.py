@@ -52,19 +52,19 @@ def same_json(mine, theirs, where="message"):
 
 
 @pytest.mark.parametrize("cls", TYPES, ids=lambda c: c.ROS_TYPE)
-def test_rust_types_decode_and_encode_as_rosbags(cls, odt_bin, tmp_path):
+def test_rust_types_decode_and_encode_as_rosbags(cls, odt_dev_bin, tmp_path):
     name = rosbags_name(cls)
     for seed in range(12):
         value = random_struct(random.Random(f"odt-{cls.__name__}-{seed}"), cls)
         theirs = bytes(store().serialize_cdr(to_rosbags(name, value), name))
         source, back = tmp_path / "in.cdr", tmp_path / "out.cdr"
         source.write_bytes(theirs)
-        result = run_odt(odt_bin, "cdr", "--type", cls.ROS_TYPE, "--input", source, "--output", back)
+        result = run_odt(odt_dev_bin, "cdr", "--type", cls.ROS_TYPE, "--input", source, "--output", back)
         same_json(json.loads(result.stdout), expected_json(value), cls.ROS_TYPE)
         assert back.read_bytes() == theirs, (cls.ROS_TYPE, seed)
 
 
-def test_truncated_and_foreign_samples_are_errors_naming_the_file(odt_bin, tmp_path):
+def test_truncated_and_foreign_samples_are_errors_naming_the_file(odt_dev_bin, tmp_path):
     value = random_struct(random.Random("truncated"), w.JointState)
     value.name = ["joint_1", "joint_2"]
     value.position = [0.5, -0.5]
@@ -75,7 +75,7 @@ def test_truncated_and_foreign_samples_are_errors_naming_the_file(odt_bin, tmp_p
                          (b"\x00\x07" + good[2:], "is not CDR"),
                          (good + bytes(8), "bytes after the message")]:
         source.write_bytes(bad)
-        result = run_odt(odt_bin, "cdr", "--type", "sensor_msgs/msg/JointState", "--input", source,
+        result = run_odt(odt_dev_bin, "cdr", "--type", "sensor_msgs/msg/JointState", "--input", source,
                          "--output", back, check=False)
         assert result.returncode == 1 and message in result.stderr and str(source) in result.stderr, \
             result.stderr
