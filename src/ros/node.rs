@@ -645,3 +645,166 @@ fn joint_sample<E: std::fmt::Display>(
         },
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+    use crate::config::Parameters;
+    use crate::distance::Status;
+    use crate::ros::msg::DiagnosticStatus;
+
+    /// What the node published, kept for the test to read.
+    #[derive(Clone, Default)]
+    struct Recorder {
+        distances: Arc<Mutex<Vec<DistanceArray>>>,
+        diagnostics: Arc<Mutex<Vec<DiagnosticArray>>>,
+        /// Refuse the distances, as a full reliable window does.
+        refuse: bool,
+    }
+
+    impl Outputs for Recorder {
+        fn distances(&mut self, message: DistanceArray) -> Result<(), String> {
+            if self.refuse {
+                return Err("window full".into());
+            }
+            self.distances.lock().unwrap().push(message);
+            Ok(())
+        }
+        fn markers(&mut self, _: MarkerArray) -> Result<(), String> {
+            Ok(())
+        }
+        fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String> {
+            self.diagnostics.lock().unwrap().push(message);
+            Ok(())
+        }
+    }
+
+    fn shipped_node(outputs: Recorder) -> (Node<Recorder>, Arc<Mutex<Vec<String>>>) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
+        let mut parameters = Parameters::default();
+        parameters
+            .read_file(&path, crate::config::NODE_NAME)
+            .unwrap();
+        let config = Config::from_parameters(parameters).unwrap();
+        let clock = SystemClock::default();
+        let (tracker, _) = config.tracker(clock.now()).unwrap();
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        let sink_lines = lines.clone();
+        let log = Logger::new(
+            Box::new(move |_, text| sink_lines.lock().unwrap().push(text.to_string())),
+            LogLevel::Debug,
+        );
+        let node = Node::new(tracker, &config, clock, outputs, log, "odt".into());
+        (node, lines)
+    }
+
+    fn sample(names: &[&str], positions: &[f64], stamp_ns: i64) -> JointSample {
+        JointSample {
+            state: Ok(JointState {
+                header: Header {
+                    stamp: Time::from_nanos(stamp_ns),
+                    frame_id: String::new(),
+                },
+                name: names.iter().map(|n| n.to_string()).collect(),
+                position: positions.to_vec(),
+                ..JointState::default()
+            }),
+            publisher: None,
+            received_ns: None,
+        }
+    }
+
+    const JOINTS: [&str; 6] = [
+        "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+    ];
+
+    #[test]
+    fn a_batch_is_answered_once_at_its_last_used_joint_state() {
+        let recorder = Recorder::default();
+        let (mut node, lines) = shipped_node(recorder.clone());
+        let bad = JointSample {
+            state: Err("truncated".into()),
+            publisher: None,
+            received_ns: None,
+        };
+        node.on_joint_states(vec![
+            sample(&JOINTS, &[0.0; 6], 1_000),
+            sample(&["joint_1", "joint_1"], &[0.0, 0.1], 2_000),
+            bad,
+            sample(&JOINTS, &[0.1; 6], 3_000),
+        ]);
+        let published = recorder.distances.lock().unwrap().clone();
+        assert_eq!(published.len(), 1, "one answer per batch");
+        let answer = &published[0];
+        assert_eq!(answer.header.stamp, Time::from_nanos(3_000));
+        assert_eq!(answer.header.frame_id, "world");
+        assert!(answer.latency >= 0.0);
+        assert!(answer
+            .cylinders
+            .iter()
+            .all(|c| c.status != Status::NoPose as u8 && c.status != Status::NoMap as u8));
+        let counters = *node.tracker().counters();
+        assert_eq!(counters.joint_states_received, 4);
+        assert_eq!(counters.joint_states_dropped, 2);
+        assert_eq!(counters.joint_states_skipped, 1);
+        assert_eq!(counters.distances_published, 1);
+        let lines = lines.lock().unwrap().join("\n");
+        assert!(lines.contains("'joint_1' is given twice"), "{lines}");
+        assert!(
+            lines.contains("could not be read, dropped: truncated"),
+            "{lines}"
+        );
+    }
+
+    #[test]
+    fn a_refused_publication_is_counted_and_a_cleared_map_is_no_map() {
+        let (mut node, lines) = shipped_node(Recorder {
+            refuse: true,
+            ..Recorder::default()
+        });
+        node.on_joint_states(vec![sample(&JOINTS, &[0.0; 6], 5)]);
+        assert_eq!(node.tracker().counters().distances_not_sent, 1);
+        assert!(lines
+            .lock()
+            .unwrap()
+            .iter()
+            .any(|l| l.contains("window full")));
+        let revision = node.tracker().map().revision;
+        node.on_clear();
+        assert_eq!(node.tracker().map().revision, revision + 1);
+        assert!(!node.tracker().map().known);
+        // A save while another runs is refused at once; otherwise the current map is handed out.
+        let request = SaveMapRequest {
+            path: "x.bt".into(),
+        };
+        assert!(!node.on_save(request.clone(), true).unwrap_err().success);
+        let (path, map) = node.on_save(request, false).unwrap();
+        assert_eq!(path, "x.bt");
+        assert!(Arc::ptr_eq(&map, &node.tracker().map().map));
+    }
+
+    #[test]
+    fn a_tick_reports_the_counts_and_no_map() {
+        let recorder = Recorder::default();
+        let (mut node, _) = shipped_node(recorder.clone());
+        node.on_joint_states(vec![sample(&JOINTS, &[0.0; 6], 5)]);
+        node.on_clear();
+        node.on_tick();
+        let reports = recorder.diagnostics.lock().unwrap().clone();
+        let status = &reports[0].status[0];
+        assert_eq!(status.level, DiagnosticStatus::ERROR);
+        assert!(status.message.contains("no map"), "{}", status.message);
+        let value = |key: &str| {
+            status
+                .values
+                .iter()
+                .find(|kv| kv.key == key)
+                .map(|kv| kv.value.clone())
+        };
+        assert_eq!(value("joint_states_received").as_deref(), Some("1"));
+        assert_eq!(value("distances_published").as_deref(), Some("1"));
+        assert_eq!(value("distances_in_last_period").as_deref(), Some("1"));
+    }
+}
