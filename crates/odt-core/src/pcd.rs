@@ -1095,7 +1095,7 @@ mod tests {
             for _ in 0..2000 {
                 let len = (random.next() % 300) as usize;
                 let mut data = random.bytes(len);
-                if encoding == "binary_compressed" && len >= 8 && random.next() % 2 == 0 {
+                if encoding == "binary_compressed" && len >= 8 && random.next().is_multiple_of(2) {
                     // Sizes that pass the header checks, so the decompressor sees the noise.
                     data[..4].copy_from_slice(&((len - 8) as u32).to_le_bytes());
                     data[4..8].copy_from_slice(&(12u32 * 20).to_le_bytes());
