@@ -8,9 +8,8 @@ use nalgebra::Point3;
 use serde_json::{json, Value};
 
 use crate::config::Config;
-use crate::distance::PlacedCylinder;
-use crate::map::OccupancyMap;
-use crate::robot::RobotModel;
+use crate::ros::msg::DistanceArray;
+use crate::tracking::{JointInput, Now};
 
 /// A number as JSON; +inf and NaN (which JSON lacks) as `null`.
 pub fn number(value: f64) -> Value {
@@ -29,55 +28,41 @@ pub fn point(p: Option<Point3<f64>>) -> Value {
     }
 }
 
-/// `odt query`: the distances of every cylinder for one set of joint values, printed as the
-/// fields of `odt_msgs/DistanceArray` (`--json`) or as a table.
+/// `odt query`: the distances of every cylinder for one set of joint values, through the tracking
+/// the node drives, printed as the node's `odt_msgs/DistanceArray` (`--json`: its fields, points as
+/// `[x, y, z]`, +inf and NaN as `null`) or as a table.
 pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result<()> {
-    let robot = RobotModel::load(&config.robot)?;
-    let positions = super::joint_positions(&robot, joints)?;
-    let (map, reports) = OccupancyMap::from_config(&config.map, &mut |_, _, _| {})?;
-    for warning in reports.iter().flat_map(|r| &r.warnings) {
+    let now = Now::at(0);
+    let (mut tracker, warnings) = config.tracker(now)?;
+    for warning in &warnings {
         eprintln!("odt: warning: {warning}");
     }
-    let placement = robot.place(&positions);
-    let cylinders = PlacedCylinder::place_all(robot.cylinders(), &placement);
+    // Unknown names are an error here (a typo on the command line), not ignored as on the node.
+    super::joint_positions(tracker.robot(), joints)?;
+    let (names, positions): (Vec<String>, Vec<f64>) = joints.iter().cloned().unzip();
+    let input = JointInput {
+        names: &names,
+        positions: &positions,
+        velocities: &[],
+        efforts: &[],
+    };
+    tracker
+        .joint_state(&input, now)
+        .map_err(|e| anyhow::anyhow!("--joints: {e}"))?;
     let started = Instant::now();
-    let report = config.distance.run(&map, &cylinders);
+    let distances = tracker.answer(1, 0);
     let latency = started.elapsed().as_secs_f64();
-    let closest = report.closest();
+    let robot = tracker.robot();
     let mut out = std::io::stdout().lock();
     if as_json {
-        let entries: Vec<Value> = robot
-            .cylinders()
-            .iter()
-            .zip(&report.cylinders)
-            .map(|(cylinder, result)| {
-                let closest = result.closest;
-                json!({
-                    "cylinder": cylinder.name,
-                    "link": cylinder.link,
-                    "status": result.status as u8,
-                    "distance": number(result.distance),
-                    "in_collision": result.in_collision,
-                    "cylinder_point": point(closest.map(|c| c.cylinder_point)),
-                    "obstacle_point": point(closest.map(|c| c.obstacle_point)),
-                    "voxel_center": point(closest.map(|c| c.voxel_center)),
-                    "voxel_size": number(closest.map_or(f64::NAN, |c| c.voxel_size)),
-                })
-            })
-            .collect();
-        let document = json!({
-            "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": robot.world_frame},
-            "cylinders": entries,
-            "min_distance": number(closest.map_or(f64::INFINITY, |(_, d)| d)),
-            "closest_cylinder": closest.map_or(String::new(), |(i, _)| robot.cylinders()[i].name.clone()),
-            "max_distance": config.distance.margin,
-            "voxels_in_region": report.voxels_in_region,
-            "map_revision": 1,
-            "latency": latency,
-        });
+        let mut message = DistanceArray::new(&distances, robot.cylinders(), &robot.world_frame);
+        message.latency = latency;
+        let document = points_as_arrays(serde_json::to_value(&message)?);
         writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
         return Ok(());
     }
+    let report = &distances.report;
+    let closest = report.closest();
     writeln!(
         out,
         "{} {}: distances within {} m ({}), frame '{}', {:.3} ms",
@@ -121,4 +106,22 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result
         )?;
     }
     Ok(())
+}
+
+/// A message's JSON with its `geometry_msgs/Point`s (`{"x", "y", "z"}`) as `[x, y, z]`.
+fn points_as_arrays(value: Value) -> Value {
+    match value {
+        Value::Object(map)
+            if map.len() == 3 && ["x", "y", "z"].iter().all(|k| map.contains_key(*k)) =>
+        {
+            json!([map["x"], map["y"], map["z"]])
+        }
+        Value::Object(map) => Value::Object(
+            map.into_iter()
+                .map(|(k, v)| (k, points_as_arrays(v)))
+                .collect(),
+        ),
+        Value::Array(items) => Value::Array(items.into_iter().map(points_as_arrays).collect()),
+        other => other,
+    }
 }
