@@ -384,3 +384,193 @@ impl<C: DepthCloud> MapUpdater<C> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use nalgebra::Isometry3;
+
+    use super::*;
+    use crate::map::OccupancyParams;
+    use crate::robot::{PackageMap, RobotConfig};
+
+    struct Cloud {
+        frame: &'static str,
+        stamp_ns: i64,
+    }
+
+    impl DepthCloud for Cloud {
+        fn frame(&self) -> &str {
+            self.frame
+        }
+        fn stamp_ns(&self) -> i64 {
+            self.stamp_ns
+        }
+        fn points(&self, _: u64) -> Result<Vec<Point3<f64>>, String> {
+            Ok(vec![Point3::new(1.0, 0.0, 0.0), Point3::new(1.0, 0.2, 0.0)])
+        }
+    }
+
+    const S: i64 = 1_000_000_000;
+
+    /// The shipped arm, its joints at zero from `stamp_ns` on, and an updater on an empty map.
+    fn setup(stamp_ns: i64) -> (MapUpdater<Cloud>, JointHistory) {
+        let robots = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/kr210");
+        let robot = RobotModel::load(&RobotConfig {
+            urdf: Some(robots.join("kr210.urdf")),
+            description: Some(robots.join("kr210.xml")),
+            packages: PackageMap::default(),
+            mesh_padding: 0.0,
+            world_frame: "world".into(),
+            world_from_root: Isometry3::identity(),
+        })
+        .unwrap();
+        let mut positions = robot.unknown_positions();
+        let joints: Vec<String> = (1..=6).map(|i| format!("joint_{i}")).collect();
+        robot
+            .set_positions(&mut positions, joints.iter().map(|j| (j.as_str(), 0.0)))
+            .unwrap();
+        let mut history = JointHistory::default();
+        history.push(stamp_ns, positions);
+        let integrator = CloudIntegrator {
+            policy: CloudPolicy {
+                max_range: None,
+                filter: CloudFilter {
+                    crop: None,
+                    leaf: 0.0,
+                },
+                tf_tolerance: 0.05,
+                wait: 0.2,
+                max_points: 1000,
+                max_stamp_offset: 10.0,
+            },
+            world_frame: "world".into(),
+            robot,
+            self_filter_padding: 0.05,
+        };
+        let map = OccupancyMap::new(0.1, OccupancyParams::default()).unwrap();
+        (MapUpdater::new(integrator, map), history)
+    }
+
+    fn camera(translation: [f64; 3], rotation: [f64; 4]) -> StampedTransform<'static> {
+        StampedTransform {
+            parent: "world",
+            child: "camera",
+            stamp_ns: 0,
+            translation,
+            rotation,
+        }
+    }
+
+    #[test]
+    fn a_cloud_waits_for_its_transform_and_the_newest_supersedes() {
+        let (mut updater, joints) = setup(S);
+        let at = |s: f64| Now::at((s * 1e9) as i64);
+        let cloud = |frame| Cloud { frame, stamp_ns: S };
+        assert!(updater.cloud("/depth", cloud("camera"), at(1.0)).is_none());
+        assert_eq!(
+            updater.integrate(at(1.01), &joints, false),
+            Some(Integration::Wait)
+        );
+        let superseded = updater.cloud("/depth", cloud("camera"), at(1.02)).unwrap();
+        assert!(superseded.text.contains("superseded"), "{superseded:?}");
+        // A rotation that is not one is refused and counted; the cloud keeps waiting.
+        assert!(updater
+            .transform(&camera([5.0, 0.0, 1.0], [0.0, 0.0, 0.0, 2.0]), true)
+            .is_some());
+        assert_eq!(
+            updater.integrate(at(1.03), &joints, false),
+            Some(Integration::Wait)
+        );
+        assert!(updater
+            .transform(&camera([5.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]), true)
+            .is_none());
+        match updater.integrate(at(1.04), &joints, false) {
+            Some(Integration::Inserted { points, arrived_ns }) => {
+                assert_eq!(points, 2);
+                assert_eq!(arrived_ns, at(1.02).steady_ns);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(updater.map().has_known_cells());
+        assert_eq!(updater.integrate(at(1.05), &joints, false), None);
+        let stats = updater.stats();
+        assert_eq!(
+            (
+                stats.received,
+                stats.skipped,
+                stats.integrated,
+                stats.bad_transforms
+            ),
+            (2, 1, 1, 1)
+        );
+    }
+
+    #[test]
+    fn what_cannot_come_in_time_is_skipped_and_counted() {
+        let (mut updater, joints) = setup(S);
+        updater.transform(&camera([5.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]), true);
+        // An unknown frame: waits, then is skipped once it has waited clouds.wait.
+        updater.cloud(
+            "/depth",
+            Cloud {
+                frame: "nowhere",
+                stamp_ns: S,
+            },
+            Now::at(S),
+        );
+        assert_eq!(
+            updater.integrate(Now::at(S + S / 10), &joints, false),
+            Some(Integration::Wait)
+        );
+        match updater.integrate(Now::at(S + S / 2), &joints, false) {
+            Some(Integration::Skipped { reason, .. }) => {
+                assert_eq!(reason, SkipReason::WithoutTransform)
+            }
+            other => panic!("{other:?}"),
+        }
+        // No joint state near its stamp, and none to come: skipped at the last chance.
+        updater.cloud(
+            "/depth",
+            Cloud {
+                frame: "camera",
+                stamp_ns: 3 * S,
+            },
+            Now::at(3 * S),
+        );
+        match updater.integrate(Now::at(3 * S), &joints, true) {
+            Some(Integration::Skipped { reason, .. }) => {
+                assert_eq!(reason, SkipReason::WithoutJointState)
+            }
+            other => panic!("{other:?}"),
+        }
+        // Stamped far from the clock: dropped at once.
+        updater.cloud(
+            "/depth",
+            Cloud {
+                frame: "camera",
+                stamp_ns: S,
+            },
+            Now::at(100 * S),
+        );
+        match updater.integrate(Now::at(100 * S), &joints, false) {
+            Some(Integration::Skipped { reason, remark }) => {
+                assert_eq!(reason, SkipReason::Dropped);
+                assert!(remark.text.contains("max_stamp_offset"), "{}", remark.text);
+            }
+            other => panic!("{other:?}"),
+        }
+        let stats = updater.stats();
+        assert_eq!(
+            (
+                stats.without_transform,
+                stats.without_joint_state,
+                stats.dropped,
+                stats.integrated
+            ),
+            (1, 1, 1, 0)
+        );
+        assert!(!updater.map().has_known_cells());
+    }
+}
