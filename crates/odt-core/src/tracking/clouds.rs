@@ -90,6 +90,7 @@ impl JointSource for Mutex<JointHistory> {
 /// Counts and times of the clouds, for /diagnostics and a replay's summary.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CloudStats {
+    /// Clouds that arrived, decodable or not.
     pub received: u64,
     /// Superseded by a newer cloud before their turn.
     pub skipped: u64,
@@ -99,6 +100,7 @@ pub struct CloudStats {
     pub without_transform: u64,
     /// The robot's joint positions at their stamp were not known in time.
     pub without_joint_state: u64,
+    /// Clouds inserted into the map.
     pub integrated: u64,
     /// Seconds the last integration took (decode to insertion).
     pub last_integration: f64,
@@ -111,7 +113,9 @@ pub struct CloudStats {
 /// Something to tell about a cloud or a transform: its kind (for throttling) and its text.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Remark {
+    /// The kind, for throttling each kind on its own (`cloud_transform`, `bad_transform`, ...).
     pub kind: &'static str,
+    /// What to tell, naming the topic.
     pub text: String,
 }
 
@@ -130,11 +134,21 @@ pub enum SkipReason {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Integration {
     /// Inserted: this many points after the filters; the cloud arrived at `arrived_ns` (steady).
-    Inserted { points: usize, arrived_ns: i64 },
+    Inserted {
+        /// Points inserted, after the filters.
+        points: usize,
+        /// Steady time the cloud arrived, ns.
+        arrived_ns: i64,
+    },
     /// Not yet: its transform or joint state may still come.
     Wait,
     /// Not inserted, and why.
-    Skipped { reason: SkipReason, remark: Remark },
+    Skipped {
+        /// Why.
+        reason: SkipReason,
+        /// What to tell.
+        remark: Remark,
+    },
 }
 
 /// What a cloud is integrated against: the clock, the transforms, the robot's motion.
@@ -143,7 +157,9 @@ pub struct CloudContext<'a> {
     pub stamp_clock_ns: i64,
     /// The cloud has waited [`CloudPolicy::wait`]: what is missing now will not come in time.
     pub waited_out: bool,
+    /// The transforms to the world frame.
     pub transforms: &'a dyn TransformSource,
+    /// The robot's joint positions by time.
     pub joints: &'a dyn JointSource,
 }
 
@@ -152,8 +168,11 @@ pub struct CloudContext<'a> {
 /// guessed transform or pose.
 #[derive(Clone, Debug)]
 pub struct CloudIntegrator {
+    /// How clouds are taken.
     pub policy: CloudPolicy,
+    /// The frame the map is in.
     pub world_frame: String,
+    /// The robot filtered out of the clouds.
     pub robot: RobotModel,
     /// Points within this distance of the robot's cylinders are the robot, m.
     pub self_filter_padding: f64,
@@ -279,6 +298,7 @@ impl<C: DepthCloud> MapUpdater<C> {
         &self.integrator.policy
     }
 
+    /// The counts so far.
     pub fn stats(&self) -> CloudStats {
         self.stats
     }

@@ -12,9 +12,13 @@ use super::timed::{Missing, TimedSamples};
 /// per name).
 #[derive(Clone, Copy, Debug)]
 pub struct JointInput<'a> {
+    /// Joint names.
     pub names: &'a [String],
+    /// One position per name, rad or m.
     pub positions: &'a [f64],
+    /// Empty, or one per name.
     pub velocities: &'a [f64],
+    /// Empty, or one per name.
     pub efforts: &'a [f64],
 }
 
@@ -25,7 +29,9 @@ pub enum Rejection {
     Lengths(String),
     /// A value the robot model refuses (NaN or infinite).
     Joint(JointValueError),
+    /// A joint named twice.
     Duplicate(String),
+    /// None of the names is a movable joint of the robot (another robot's joint states).
     NoKnownJoint(Vec<String>),
 }
 

@@ -3,6 +3,8 @@
 //! ([`MapUpdater`]). The node and the replay both drive this one layer, each with its own clock
 //! ([`Now`]), so they cannot disagree.
 
+#![deny(missing_docs)]
+
 mod clouds;
 mod joints;
 mod timed;
@@ -65,6 +67,7 @@ impl Default for SystemClock {
 }
 
 impl SystemClock {
+    /// The time now on both clocks.
     pub fn now(&self) -> Now {
         Now {
             stamp_ns: wall_nanos(),
@@ -83,6 +86,7 @@ pub fn wall_nanos() -> i64 {
 /// A map the distances are computed on; replaced as a whole, never changed in place.
 #[derive(Clone, Debug)]
 pub struct MapSnapshot {
+    /// The map itself, shared with whoever reads or saves it.
     pub map: Arc<OccupancyMap>,
     /// 1 for the first map, +1 for every change.
     pub revision: u64,
@@ -106,6 +110,7 @@ impl MapSnapshot {
 /// Counts since start-up, for /diagnostics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Counters {
+    /// Joint states received, decodable or not.
     pub joint_states_received: u64,
     /// Not used at all: bad arrays, NaN, no joint of the robot, undecodable.
     pub joint_states_dropped: u64,
@@ -116,6 +121,7 @@ pub struct Counters {
     /// Never received: gaps in a publisher's sequence numbers (lost on the way, or overwritten
     /// in a queue before they were read).
     pub joint_states_lost: u64,
+    /// Distances published.
     pub distances_published: u64,
     /// Computed but not sent: the publisher refused (a reliable subscriber's window was full).
     pub distances_not_sent: u64,
@@ -140,8 +146,10 @@ pub struct Distances {
 #[derive(Debug, thiserror::Error)]
 pub enum TrackerError {
     #[error(transparent)]
+    /// The robot could not be loaded.
     Robot(#[from] RobotError),
     #[error(transparent)]
+    /// The map could not be loaded.
     Map(#[from] MapError),
 }
 
@@ -212,6 +220,7 @@ impl Tracker {
         }
     }
 
+    /// The robot tracked.
     pub fn robot(&self) -> &RobotModel {
         &self.robot
     }
@@ -231,6 +240,7 @@ impl Tracker {
         &self.map
     }
 
+    /// The counts since start-up.
     pub fn counters(&self) -> &Counters {
         &self.counters
     }

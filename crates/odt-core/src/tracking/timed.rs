@@ -13,6 +13,7 @@ pub enum Missing {
     Earlier,
 }
 
+/// Values by time, in time order, bounded by age and count.
 #[derive(Clone, Debug)]
 pub struct TimedSamples<T> {
     samples: VecDeque<(i64, T)>,
@@ -22,6 +23,7 @@ pub struct TimedSamples<T> {
 }
 
 impl<T: Clone> TimedSamples<T> {
+    /// Keeps samples up to `keep_ns` behind the newest, at most `max_samples`.
     pub fn new(keep_ns: i64, max_samples: usize) -> Self {
         Self {
             samples: VecDeque::new(),
@@ -49,6 +51,7 @@ impl<T: Clone> TimedSamples<T> {
         }
     }
 
+    /// Forgets every sample.
     pub fn clear(&mut self) {
         self.samples.clear();
     }

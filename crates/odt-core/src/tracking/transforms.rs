@@ -16,7 +16,9 @@ use super::timed::TimedSamples;
 pub struct StampedTransform<'a> {
     /// The parent frame (a leading slash is ignored, as tf2 ignores it).
     pub parent: &'a str,
+    /// The child frame.
     pub child: &'a str,
+    /// When it holds, ns (ignored for a static transform).
     pub stamp_ns: i64,
     /// m, in the parent frame.
     pub translation: [f64; 3],
@@ -34,8 +36,11 @@ const MAX_SAMPLES: usize = 10_000;
 /// Longest chain walked from a frame to the root; longer means a cycle.
 const MAX_DEPTH: usize = 1_000;
 
+/// Why a transform is refused or not known.
 #[derive(Debug, Error, PartialEq)]
+#[allow(missing_docs)] // the fields are named by the messages
 pub enum TransformError {
+    /// A transform that cannot be one (frames, non-finite values, not a rotation).
     #[error("transform {parent} -> {child}: {message}")]
     Bad {
         parent: String,
@@ -45,11 +50,13 @@ pub enum TransformError {
     #[error(
         "no transform from '{source_frame}' to '{target}' is known (the frames are not connected)"
     )]
+    /// No chain of transforms joins the frames (yet).
     Unconnected {
         source_frame: String,
         target: String,
     },
     #[error("transform {parent} -> {child} at {time_ns} ns: known only from {first_ns} to {last_ns} ns (tolerance {tolerance_ns} ns)")]
+    /// Some edge of the chain is not known at that time (within the tolerance).
     OutOfTime {
         parent: String,
         child: String,
@@ -59,8 +66,10 @@ pub enum TransformError {
         tolerance_ns: i64,
     },
     #[error("the frames above '{0}' form a cycle")]
+    /// The frames form a loop.
     Cycle(String),
     #[error("more than {MAX_FRAMES} frames: '{0}' is not kept")]
+    /// The buffer holds as many frames as it keeps.
     TooManyFrames(String),
 }
 
