@@ -303,11 +303,6 @@ impl<C: DepthCloud> MapUpdater<C> {
         self.stats
     }
 
-    /// A cloud waits for its turn.
-    pub fn has_pending(&self) -> bool {
-        self.pending.is_some()
-    }
-
     /// A cloud arrived: it waits for its turn, superseding the one waiting (told in the remark).
     pub fn cloud(&mut self, topic: &str, cloud: C, now: Now) -> Option<Remark> {
         self.stats.received += 1;

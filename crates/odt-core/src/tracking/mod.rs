@@ -225,16 +225,6 @@ impl Tracker {
         &self.robot
     }
 
-    /// The query the distances are computed with.
-    pub fn query(&self) -> &DistanceQuery {
-        &self.query
-    }
-
-    /// The last known joint positions.
-    pub fn positions(&self) -> &JointPositions {
-        &self.positions
-    }
-
     /// The map the distances are computed on.
     pub fn map(&self) -> &MapSnapshot {
         &self.map
