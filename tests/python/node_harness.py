@@ -99,6 +99,27 @@ class Client:
     def ask(self, names, positions, timeout=TIMEOUT):
         return self.answer(self.send(names, positions), timeout)
 
+    def ask_with(self, reader, stamp_of, names, positions, tries=10):
+        """Asks until `reader` (another of the node's outputs, e.g. its markers) carries a sample whose
+        `stamp_of(sample)` is the stamp of an answered message; returns that message and that sample.
+        Asking again is needed because matching is not symmetric: the node's writer can match `reader`
+        after the first answer was written, and a volatile writer does not resend it."""
+        asked = {}
+        for _ in range(tries):
+            message = self.ask(names, positions)
+            asked[(message.header.stamp.sec, message.header.stamp.nanosec)] = message
+
+            def key(sample):
+                return stamp_of(sample).sec, stamp_of(sample).nanosec
+
+            try:
+                got = w.take_until(reader, lambda s: any(key(m) in asked for m in s), timeout=2.0)
+            except TimeoutError:
+                continue
+            sample = next(m for m in got if key(m) in asked)
+            return asked[key(sample)], sample
+        raise TimeoutError(f"{reader.topic.name}: nothing for any of {tries} answered messages")
+
     def drain(self):
         """Takes what has arrived (kept in `self.taken` too)."""
         got = [s for s in self.distance_reader.take(N=100_000) if not isinstance(s, w.InvalidSample)]

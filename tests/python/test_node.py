@@ -92,15 +92,15 @@ def test_names_namespace_remapping_rosout_and_graph(nodes, dds, tmp_path):
     client.wait_for_node()
     w.wait_matched(markers)
     positions = dict(zip(SHIPPED_JOINTS, [0.1, 0.05, 0.6, 0.2, 0.8, 0.0]))
-    message = client.ask(SHIPPED_JOINTS, list(positions.values()))
+    # Relative names resolve against the namespace: the markers of an answered message come there.
+    message, array = client.ask_with(markers, lambda m: m.markers[0].header.stamp, SHIPPED_JOINTS,
+                                     list(positions.values()))
+    assert array.markers[0].header.stamp == message.header.stamp
     assert message.header.frame_id == WORLD_FRAME
     # The private services live under the node's new name and namespace.
     reply = save_map(dds, "/robot1/tracker/save_map", tmp_path / "map.bt")
     assert reply.success, reply.message
     check_distances(message, positions, occupied_voxels_from_bt(tmp_path / "map.bt"), SHIPPED_MARGIN)
-    # Relative names resolve against the namespace: the markers of that very message.
-    got = w.take_until(markers, lambda s: any(m.markers[0].header.stamp == message.header.stamp for m in s))
-    assert any(m.markers[0].header.stamp == message.header.stamp for m in got)
     # /rosout carries the node's log lines, under its fully qualified name.
     w.wait_matched(rosout)
     bad = save_map(dds, "/robot1/tracker/save_map", tmp_path / "map.png")
@@ -126,9 +126,8 @@ def test_markers_show_each_cylinder_and_the_closest_points(nodes, dds):
     w.wait_matched(markers)
     # Joints 4-6 missing: the wrist's cylinders have no pose, their markers are deleted.
     positions = dict(zip(SHIPPED_JOINTS[:3], [0.1, 0.05, 0.6]))
-    message = client.ask(list(positions), list(positions.values()))
-    got = w.take_until(markers, lambda s: any(m.markers[0].header.stamp == message.header.stamp for m in s))
-    array = next(m for m in got if m.markers[0].header.stamp == message.header.stamp)
+    message, array = client.ask_with(markers, lambda m: m.markers[0].header.stamp, list(positions),
+                                     list(positions.values()))
     reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
     assert len(array.markers) == 2 * len(reference)
     for i, (ref, distance) in enumerate(zip(reference, message.cylinders)):
