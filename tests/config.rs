@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use odt::config::{Config, ConfigError, Parameters, NODE_NAME};
+use odt::config::{docs, Config, ConfigError, ParamOrigin, ParamValue, Parameters, NODE_NAME};
 use odt::robot::RobotModel;
 
 fn load(text: &str, path: &Path) -> Result<Config, ConfigError> {
@@ -83,9 +83,14 @@ fn overrides_replace_file_values() {
             NODE_NAME,
         )
         .unwrap();
-    parameters.set_from_assignment("world_frame:=b").unwrap();
     parameters
-        .set_from_assignment("world_from_root.translation:=[1, 2.5, -3]")
+        .set_from_assignment("world_frame:=b", ParamOrigin::Assignment)
+        .unwrap();
+    parameters
+        .set_from_assignment(
+            "world_from_root.translation:=[1, 2.5, -3]",
+            ParamOrigin::RosArgs,
+        )
         .unwrap();
     let config = Config::from_parameters(parameters).unwrap();
     assert_eq!(config.robot.world_frame, "b");
@@ -135,7 +140,7 @@ fn bad_parameters_are_named() {
         ),
         (
             with("      mesh_padding: -0.1\n"),
-            &["'robot.mesh_padding'", "below the minimum 0"],
+            &["'robot.mesh_padding' (/cell/params.yaml:5)", "must be >= 0, got -0.1"],
         ),
         (
             with("      mesh_padding: thick\n"),
@@ -147,7 +152,7 @@ fn bad_parameters_are_named() {
         ),
         (
             with("    map:\n      resolution: 0\n"),
-            &["'map.resolution'", "not strictly between 0"],
+            &["'map.resolution' (/cell/params.yaml:6)", "must be > 0, got 0"],
         ),
         (
             with("    map:\n      prob_hit: 1.5\n"),
@@ -155,11 +160,14 @@ fn bad_parameters_are_named() {
         ),
         (
             with("    map:\n      cad:\n        models: [a]\n"),
-            &["'map.cad.a.file'", "needs a mesh file"],
+            &["'map.cad.a.file' (/cell/params.yaml:7)", "needs a mesh file"],
         ),
         (
             with("    map:\n      cad:\n        models: [a]\n        a:\n          file: x.stl\n          fil: true\n"),
-            &["unknown parameter 'map.cad.a.fil'", "did you mean 'map.cad.a.file'"],
+            &[
+                "unknown parameter 'map.cad.a.fil' (/cell/params.yaml:10)",
+                "did you mean 'map.cad.a.file'",
+            ],
         ),
         (
             with("    map:\n      cad:\n        models: [a]\n        a:\n          file: x.stl\n          mode: sample\n"),
@@ -191,7 +199,7 @@ fn bad_parameters_are_named() {
         "{message}"
     );
     let message = Parameters::default()
-        .set_from_assignment("world_frame=b")
+        .set_from_assignment("world_frame=b", ParamOrigin::Assignment)
         .unwrap_err()
         .to_string();
     assert!(message.contains("NAME:=VALUE"), "{message}");
@@ -219,23 +227,81 @@ fn a_map_only_configuration_loads_and_the_robot_then_asks_for_its_urdf() {
 }
 
 #[test]
-fn every_parameter_is_documented_in_the_shipped_file_and_the_configuration_page() {
+fn the_shipped_file_and_the_configuration_page_are_generated_from_the_schema() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let shipped_path = root.join("config/params.yaml");
     let mut shipped = Parameters::default();
-    shipped
-        .read_file(&root.join("config/params.yaml"), NODE_NAME)
-        .unwrap();
+    shipped.read_file(&shipped_path, NODE_NAME).unwrap();
+    let regenerate = "run `cargo run --bin odt-dev -- docs` and commit the result";
+    let text = std::fs::read_to_string(&shipped_path).unwrap();
+    assert!(
+        text == docs::params_file(&shipped),
+        "config/params.yaml is not what the schema makes of it: {regenerate}"
+    );
     let page = std::fs::read_to_string(root.join("docs/configuration.md")).unwrap();
-    for name in odt::config::KNOWN_PARAMETERS {
+    assert!(
+        docs::with_table(&page).as_ref() == Some(&page),
+        "docs/configuration.md's table is not the schema's: {regenerate}"
+    );
+    // Every parameter of the schema is in the shipped file, a template's for an entry of its list.
+    let schema = odt::config::schema::SCHEMA;
+    for param in schema {
+        let name = match param.name().split_once(".*.") {
+            None => param.name().to_string(),
+            Some((prefix, rest)) => {
+                let list = schema.iter().find(|p| p.entries() == Some(prefix)).unwrap();
+                let Some(ParamValue::StringArray(entries)) = shipped.get(list.name()) else {
+                    panic!("{} lists no entry in config/params.yaml", list.name());
+                };
+                format!("{prefix}.{}.{rest}", entries[0])
+            }
+        };
         assert!(
-            shipped.get(name).is_some(),
+            shipped.get(&name).is_some(),
             "{name} is not in config/params.yaml"
         );
-        assert!(
-            page.contains(&format!("`{name}`")),
-            "{name} is not in docs/configuration.md"
-        );
     }
+}
+
+#[test]
+fn errors_name_where_the_value_came_from() {
+    let file = "odt:\n  ros__parameters:\n    clouds:\n      crop_box: [0, 0, 0, 1, -1, 1]\n";
+    let message = error(file);
+    assert!(
+        message.contains("'clouds.crop_box' (/cell/params.yaml:4)")
+            && message.contains("above max"),
+        "{message}"
+    );
+    let message = error(
+        "odt:\n  ros__parameters:\n    map:\n      clamping_min: 0.9\n      clamping_max: 0.2\n",
+    );
+    assert!(
+        message.contains("'map.clamping_min' (/cell/params.yaml:4)"),
+        "{message}"
+    );
+    let from = |origin: ParamOrigin| {
+        let mut parameters = Parameters::default();
+        parameters
+            .set_from_assignment("map.resolution:=-1.0", origin)
+            .unwrap();
+        Config::from_parameters(parameters)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    assert!(from(ParamOrigin::Assignment).contains("'map.resolution' (-p)"));
+    assert!(from(ParamOrigin::RosArgs).contains("'map.resolution' (--ros-args -p)"));
+    let mut parameters = Parameters::default();
+    parameters.set(
+        "robot.mesh_padding",
+        ParamValue::Double(-1.0),
+        ParamOrigin::Flag("--mesh-padding"),
+    );
+    let message = Config::from_parameters(parameters).unwrap_err().to_string();
+    assert!(
+        message.contains("'robot.mesh_padding' (--mesh-padding)"),
+        "{message}"
+    );
 }
 
 #[test]

@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use odt::config::{Config, Parameters, Thresholds};
+use odt::config::{Config, ParamOrigin, Parameters, Thresholds};
 use odt::distance::Status;
 use odt::replay::{Event, Replayer, Report, Sample};
 use odt::robot::{JointTrajectory, RobotModel};
@@ -181,7 +181,9 @@ fn violation_spans_are_the_runs_at_or_below_each_threshold() {
 fn config_error(assignments: &[&str]) -> String {
     let mut parameters = shipped_parameters();
     for a in assignments {
-        parameters.set_from_assignment(a).unwrap();
+        parameters
+            .set_from_assignment(a, ParamOrigin::Assignment)
+            .unwrap();
     }
     Config::from_parameters(parameters)
         .err()
@@ -197,12 +199,15 @@ fn thresholds_are_checked_against_each_other_the_margin_and_the_cylinders() {
     );
     assert!(
         config_error(&["safety.cylinders.flange.warning_distance:=-1.0"])
-            .contains("below the minimum")
+            .contains("must be >= 0, got -1")
     );
     // A cylinder that is not the robot's: refused when the robot is known.
     let mut parameters = shipped_parameters();
     parameters
-        .set_from_assignment("safety.cylinders.names:=[flange, flang]")
+        .set_from_assignment(
+            "safety.cylinders.names:=[flange, flang]",
+            ParamOrigin::RosArgs,
+        )
         .unwrap();
     let config = Config::from_parameters(parameters).unwrap();
     let error = Replayer::new(&config, "test")
@@ -210,7 +215,8 @@ fn thresholds_are_checked_against_each_other_the_margin_and_the_cylinders() {
         .map(|e| e.to_string())
         .unwrap_or_default();
     assert!(
-        error.contains("'flang' is not a cylinder of the robot"),
+        error.contains("'flang' is not a cylinder of the robot")
+            && error.contains("'safety.cylinders.names' (--ros-args -p)"),
         "{error}"
     );
     let shipped = shipped_config();

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::config::{Config, ParamValue, Parameters, NODE_NAME};
+use crate::config::{schema, Config, ParamOrigin, ParamValue, Parameters, NODE_NAME};
 use crate::robot::PackageMap;
 
 /// The params file and `-p` overrides.
@@ -33,7 +33,7 @@ impl ParamsArgs {
             parameters.read_file(file, node_name)?;
         }
         for assignment in &self.params {
-            parameters.set_from_assignment(assignment)?;
+            parameters.set_from_assignment(assignment, ParamOrigin::Assignment)?;
         }
         Ok(parameters)
     }
@@ -67,13 +67,25 @@ impl ConfigArgs {
         let mut parameters = self.params.parameters()?;
         let path_value = |p: &Path| ParamValue::String(p.to_string_lossy().into_owned());
         if let Some(urdf) = &self.urdf {
-            parameters.set("robot.urdf", path_value(urdf));
+            parameters.set(
+                schema::ROBOT_URDF.name,
+                path_value(urdf),
+                ParamOrigin::Flag("--urdf"),
+            );
         }
         if let Some(description) = &self.description {
-            parameters.set("robot.description", path_value(description));
+            parameters.set(
+                schema::ROBOT_DESCRIPTION.name,
+                path_value(description),
+                ParamOrigin::Flag("--description"),
+            );
         }
         if let Some(padding) = self.mesh_padding {
-            parameters.set("robot.mesh_padding", ParamValue::Double(padding));
+            parameters.set(
+                schema::ROBOT_MESH_PADDING.name,
+                ParamValue::Double(padding),
+                ParamOrigin::Flag("--mesh-padding"),
+            );
         }
         let mut config = Config::from_parameters(parameters)?;
         for entry in &self.packages {

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 
-use crate::config::{Config, NODE_NAME};
+use crate::config::{Config, ParamOrigin, NODE_NAME};
 use crate::ros::names::{NodeNames, RosArgs};
 use crate::ros::{DdsSettings, NodeSettings};
 
@@ -21,7 +21,7 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
     }
     for (node, assignment) in &ros.params {
         if node.as_ref().is_none_or(|n| *n == names.node) {
-            parameters.set_from_assignment(assignment)?;
+            parameters.set_from_assignment(assignment, ParamOrigin::RosArgs)?;
         }
     }
     let config = Config::from_parameters(parameters)?;

@@ -1,7 +1,9 @@
 //! ODT's one configuration: the ROS 2 parameters file of the node, shared by every subcommand,
-//! validated once into typed values. `config/params.yaml` documents every parameter.
+//! validated once into typed values against one [`schema`] of every parameter.
 
+pub mod docs;
 mod params;
+pub mod schema;
 
 use std::path::PathBuf;
 
@@ -9,6 +11,8 @@ use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vecto
 use thiserror::Error;
 
 pub use params::{resolve_path, ParamOrigin, ParamReader, ParamValue, Parameters};
+
+use schema::Param;
 
 use crate::distance::{DistanceQuery, Method};
 use crate::map::{
@@ -19,63 +23,6 @@ use crate::tracking::{CloudIntegrator, CloudPolicy, Now, Tracker, TrackerError};
 
 /// The node's name, and the section of the params file that configures ODT.
 pub const NODE_NAME: &str = "odt";
-
-/// Every parameter ODT knows, with the section it belongs to.
-pub const KNOWN_PARAMETERS: &[&str] = &[
-    "robot.urdf",
-    "robot.description",
-    "robot.packages",
-    "robot.mesh_padding",
-    "world_frame",
-    "world_from_root.translation",
-    "world_from_root.rotation_rpy",
-    "map.resolution",
-    "map.prob_hit",
-    "map.prob_miss",
-    "map.clamping_min",
-    "map.clamping_max",
-    "map.occupancy_threshold",
-    "map.static_cad",
-    "map.file",
-    "map.cad.models",
-    "map.self_filter_padding",
-    "distance.max_distance",
-    "distance.method",
-    "node.service_mapping",
-    "node.joint_state_timeout",
-    "node.marker_rate",
-    "clouds.topics",
-    "clouds.reliable",
-    "clouds.max_range",
-    "clouds.crop_box",
-    "clouds.downsample",
-    "clouds.tf_tolerance",
-    "clouds.wait",
-    "clouds.max_points",
-    "clouds.max_stamp_offset",
-    "clouds.occupied_voxels_rate",
-    "clouds.threads",
-    "safety.warning_distance",
-    "safety.stop_distance",
-    "safety.cylinders.names",
-];
-
-/// The parameters of each cylinder NAME listed in `safety.cylinders.names`, as
-/// `safety.cylinders.NAME.<suffix>`.
-pub const CYLINDER_SAFETY_PARAMETERS: &[&str] = &["warning_distance", "stop_distance"];
-
-/// The parameters of each CAD model NAME listed in `map.cad.models`, as `map.cad.NAME.<suffix>`.
-pub const CAD_MODEL_PARAMETERS: &[&str] = &[
-    "file",
-    "translation",
-    "rotation_rpy",
-    "scale",
-    "mode",
-    "sample_points",
-    "sample_density",
-    "seed",
-    "fill",
-];
 
 /// A configuration that cannot be used; names the file or the parameter.
 #[derive(Debug, Error)]
@@ -173,6 +120,8 @@ pub struct SafetyConfig {
     pub default: Thresholds,
     /// By cylinder name, in the order of `safety.cylinders.names`.
     pub cylinders: Vec<(String, Thresholds)>,
+    /// Where `safety.cylinders.names` was set.
+    pub names_origin: ParamOrigin,
 }
 
 impl SafetyConfig {
@@ -185,8 +134,8 @@ impl SafetyConfig {
         for (name, _) in &self.cylinders {
             if !cylinders.clone().any(|c| c == name) {
                 return Err(ConfigError::Value {
-                    name: "safety.cylinders.names".into(),
-                    origin: ParamOrigin::CommandLine,
+                    name: schema::SAFETY_CYLINDERS.name.into(),
+                    origin: self.names_origin.clone(),
                     message: format!(
                         "'{name}' is not a cylinder of the robot (its cylinders: {})",
                         cylinders.clone().collect::<Vec<_>>().join(", ")
@@ -270,44 +219,35 @@ impl Config {
         }
     }
 
-    /// Validates a parameter set: types, ranges, and that no parameter is unknown.
+    /// Validates a parameter set against the schema: types, ranges, and that no parameter is
+    /// unknown.
     pub fn from_parameters(parameters: Parameters) -> Result<Self, ConfigError> {
         let mut p = parameters.reader();
-        let urdf = p.path("robot.urdf")?;
-        let description = p.path("robot.description")?;
+        let urdf = p.read(&schema::ROBOT_URDF)?;
+        let description = p.read(&schema::ROBOT_DESCRIPTION)?;
         let mut packages = PackageMap::default();
-        let (entries, origin) = p.strings("robot.packages")?;
-        for entry in entries {
-            let origin = origin.clone().unwrap_or(ParamOrigin::CommandLine);
+        let origin = p.origin(schema::ROBOT_PACKAGES.name);
+        for entry in p.read(&schema::ROBOT_PACKAGES)? {
             let (name, dir) =
                 PackageMap::parse_entry(&entry).map_err(|message| ConfigError::Value {
-                    name: "robot.packages".into(),
+                    name: schema::ROBOT_PACKAGES.name.into(),
                     origin: origin.clone(),
                     message,
                 })?;
             packages.insert(name, resolve_path(&dir.to_string_lossy(), &origin));
         }
-        let mesh_padding = p.double_at_least("robot.mesh_padding", 0.0, 0.0)?;
-        let world_frame = p.non_empty_string("world_frame", "world")?;
-        let world_from_root = pose(&mut p, "world_from_root")?;
+        let mesh_padding = p.read(&schema::ROBOT_MESH_PADDING)?;
+        let world_frame = p.read(&schema::WORLD_FRAME)?;
+        let world_from_root = pose(
+            p.read(&schema::WORLD_FROM_ROOT_TRANSLATION)?,
+            p.read(&schema::WORLD_FROM_ROOT_ROTATION)?,
+        );
         let map = map_config(&mut p)?;
         let distance = distance_query(&mut p)?;
         let node = node_config(&mut p)?;
         let clouds = cloud_config(&mut p)?;
         let safety = safety_config(&mut p, distance.margin)?;
-        let mut known: Vec<String> = KNOWN_PARAMETERS.iter().map(|s| s.to_string()).collect();
-        for model in &map.cad_models {
-            for suffix in CAD_MODEL_PARAMETERS {
-                known.push(format!("map.cad.{}.{suffix}", model.name));
-            }
-        }
-        for (name, _) in &safety.cylinders {
-            for suffix in CYLINDER_SAFETY_PARAMETERS {
-                known.push(format!("safety.cylinders.{name}.{suffix}"));
-            }
-        }
-        let known: Vec<&str> = known.iter().map(String::as_str).collect();
-        p.finish(&known)?;
+        p.finish()?;
         Ok(Self {
             robot: RobotConfig {
                 urdf,
@@ -326,71 +266,103 @@ impl Config {
     }
 }
 
-/// `PREFIX.warning_distance` and `PREFIX.stop_distance`: 0 <= stop <= warning <= the margin (a
-/// distance beyond the margin is not computed, so a threshold there could not be checked).
+/// A distance threshold's value, checked against the margin (a distance beyond it is not
+/// computed, so a threshold there could not be checked) and against the threshold it must not
+/// exceed (`ceiling`: its name and value).
+fn threshold(
+    p: &mut ParamReader,
+    param: &Param<schema::Double>,
+    entry: Option<(&str, f64)>,
+    max_distance: f64,
+    ceiling: Option<(&str, f64)>,
+) -> Result<(String, f64), ConfigError> {
+    let name = entry.map_or(param.name.to_string(), |(e, _)| param.name_for(e));
+    let origin = p.origin(&name);
+    let value = match entry {
+        None => p.read(param)?,
+        Some((e, default)) => p.read_entry_or(param, e, default)?,
+    };
+    let refused = |message: String| ConfigError::Value {
+        name: name.clone(),
+        origin: origin.clone(),
+        message,
+    };
+    if value > max_distance {
+        return Err(refused(format!(
+            "{value} m is beyond distance.max_distance ({max_distance} m): distances beyond the \
+             margin are not computed, so the threshold could not be checked"
+        )));
+    }
+    if let Some((ceiling, limit)) = ceiling.filter(|(_, limit)| value > *limit) {
+        return Err(refused(format!("{value} m is above {ceiling} ({limit} m)")));
+    }
+    Ok((name, value))
+}
+
+/// The warning and stop distances of one cylinder (`entry`, inheriting `default`) or of all.
 fn thresholds(
     p: &mut ParamReader,
-    prefix: &str,
-    default: Thresholds,
+    entry: Option<(&str, Thresholds)>,
     max_distance: f64,
 ) -> Result<Thresholds, ConfigError> {
-    let warning_name = format!("{prefix}.warning_distance");
-    let stop_name = format!("{prefix}.stop_distance");
-    let warning_origin = p.origin(&warning_name);
-    let stop_origin = p.origin(&stop_name);
-    let warning = p.double_at_least(&warning_name, default.warning, 0.0)?;
-    let stop = p.double_at_least(&stop_name, default.stop, 0.0)?;
-    if warning > max_distance {
-        return Err(ConfigError::Value {
-            name: warning_name,
-            origin: warning_origin,
-            message: format!(
-                "{warning} m is beyond distance.max_distance ({max_distance} m): distances \
-                 beyond the margin are not computed, so the threshold could not be checked"
-            ),
-        });
-    }
-    if stop > warning {
-        return Err(ConfigError::Value {
-            name: stop_name,
-            origin: stop_origin,
-            message: format!("{stop} m is above {warning_name} ({warning} m)"),
-        });
-    }
+    let (warning_param, stop_param) = match entry {
+        None => (
+            &schema::SAFETY_WARNING_DISTANCE,
+            &schema::SAFETY_STOP_DISTANCE,
+        ),
+        Some(_) => (
+            &schema::CYLINDER_WARNING_DISTANCE,
+            &schema::CYLINDER_STOP_DISTANCE,
+        ),
+    };
+    let inherited = |level| entry.map(|(name, t): (&str, Thresholds)| (name, t.distance(level)));
+    let (warning_name, warning) = threshold(
+        p,
+        warning_param,
+        inherited(Level::Warning),
+        max_distance,
+        None,
+    )?;
+    let (_, stop) = threshold(
+        p,
+        stop_param,
+        inherited(Level::Stop),
+        max_distance,
+        Some((&warning_name, warning)),
+    )?;
     Ok(Thresholds { warning, stop })
 }
 
 fn safety_config(p: &mut ParamReader, max_distance: f64) -> Result<SafetyConfig, ConfigError> {
-    let none = Thresholds {
-        warning: 0.0,
-        stop: 0.0,
-    };
-    let default = thresholds(p, "safety", none, max_distance)?;
-    let (names, _) = p.strings("safety.cylinders.names")?;
+    let default = thresholds(p, None, max_distance)?;
+    let names_origin = p.origin(schema::SAFETY_CYLINDERS.name);
+    let names = p.read(&schema::SAFETY_CYLINDERS)?;
     let mut cylinders = Vec::with_capacity(names.len());
     for name in names {
-        let own = thresholds(
-            p,
-            &format!("safety.cylinders.{name}"),
-            default,
-            max_distance,
-        )?;
+        let own = thresholds(p, Some((&name, default)), max_distance)?;
         cylinders.push((name, own));
     }
-    Ok(SafetyConfig { default, cylinders })
+    Ok(SafetyConfig {
+        default,
+        cylinders,
+        names_origin,
+    })
 }
 
 fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
-    let (topics, _) = p.strings("clouds.topics")?;
-    let max_range = p.double("clouds.max_range", -1.0)?;
-    let crop = p.optional_doubles("clouds.crop_box", 6)?.map(|v| Aabb {
-        min: Point3::new(v[0], v[1], v[2]),
-        max: Point3::new(v[3], v[4], v[5]),
-    });
+    let topics = p.read(&schema::CLOUDS_TOPICS)?;
+    let max_range = p.read(&schema::CLOUDS_MAX_RANGE)?;
+    let crop_origin = p.origin(schema::CLOUDS_CROP_BOX.name);
+    let crop = p
+        .read(&schema::CLOUDS_CROP_BOX)?
+        .map(|[x0, y0, z0, x1, y1, z1]| Aabb {
+            min: Point3::new(x0, y0, z0),
+            max: Point3::new(x1, y1, z1),
+        });
     if let Some(crop) = crop.filter(|c| (0..3).any(|a| c.min[a] > c.max[a])) {
         return Err(ConfigError::Value {
-            name: "clouds.crop_box".into(),
-            origin: ParamOrigin::CommandLine,
+            name: schema::CLOUDS_CROP_BOX.name.into(),
+            origin: crop_origin,
             message: format!(
                 "min {:?} is above max {:?} on some axis",
                 crop.min.coords.as_slice(),
@@ -400,152 +372,84 @@ fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
     }
     Ok(CloudConfig {
         topics,
-        reliable: p.boolean("clouds.reliable", false)?,
+        reliable: p.read(&schema::CLOUDS_RELIABLE)?,
         policy: CloudPolicy {
             max_range: (max_range >= 0.0).then_some(max_range),
             filter: CloudFilter {
                 crop,
-                leaf: p.double_at_least("clouds.downsample", 0.0, 0.0)?,
+                leaf: p.read(&schema::CLOUDS_DOWNSAMPLE)?,
             },
-            tf_tolerance: p.double_at_least("clouds.tf_tolerance", 0.05, 0.0)?,
-            wait: p.double_at_least("clouds.wait", 0.2, 0.0)?,
-            max_points: p.integer_at_least("clouds.max_points", 5_000_000, 1)? as u64,
-            max_stamp_offset: p.double_between(
-                "clouds.max_stamp_offset",
-                10.0,
-                0.0,
-                f64::INFINITY,
-            )?,
+            tf_tolerance: p.read(&schema::CLOUDS_TF_TOLERANCE)?,
+            wait: p.read(&schema::CLOUDS_WAIT)?,
+            max_points: p.read(&schema::CLOUDS_MAX_POINTS)? as u64,
+            max_stamp_offset: p.read(&schema::CLOUDS_MAX_STAMP_OFFSET)?,
         },
-        occupied_voxels_rate: p.double_at_least("clouds.occupied_voxels_rate", 1.0, 0.0)?,
-        threads: p.integer_at_least("clouds.threads", 1, 1)? as usize,
+        occupied_voxels_rate: p.read(&schema::CLOUDS_OCCUPIED_VOXELS_RATE)?,
+        threads: p.read(&schema::CLOUDS_THREADS)? as usize,
     })
 }
 
 fn node_config(p: &mut ParamReader) -> Result<NodeConfig, ConfigError> {
-    let mapping = p.choice(
-        "node.service_mapping",
-        RequestReplyMapping::NAMES[0],
-        &RequestReplyMapping::NAMES,
-    )?;
+    let mapping = p.read(&schema::NODE_SERVICE_MAPPING)?;
     Ok(NodeConfig {
         service_mapping: RequestReplyMapping::from_name(&mapping)
             .unwrap_or(RequestReplyMapping::FastRtps),
-        joint_state_timeout: p.double_between(
-            "node.joint_state_timeout",
-            0.5,
-            0.0,
-            f64::INFINITY,
-        )?,
-        marker_rate: p.double_at_least("node.marker_rate", 10.0, 0.0)?,
+        joint_state_timeout: p.read(&schema::NODE_JOINT_STATE_TIMEOUT)?,
+        marker_rate: p.read(&schema::NODE_MARKER_RATE)?,
     })
 }
 
 fn distance_query(p: &mut ParamReader) -> Result<DistanceQuery, ConfigError> {
-    let max_distance = p.double_at_least("distance.max_distance", 0.5, 0.0)?;
-    let names = [Method::Search.name(), Method::BoundingBox.name()];
-    let method = p.choice("distance.method", Method::Search.name(), &names)?;
+    let margin = p.read(&schema::DISTANCE_MAX_DISTANCE)?;
+    let method = p.read(&schema::DISTANCE_METHOD)?;
     Ok(DistanceQuery {
-        margin: max_distance,
+        margin,
         method: Method::from_name(&method).unwrap_or_default(),
     })
 }
 
-/// A pose given as `PREFIX.translation` (m) and `PREFIX.rotation_rpy` (rad).
-fn pose(p: &mut ParamReader, prefix: &str) -> Result<Isometry3<f64>, ConfigError> {
-    let t = p.doubles(&format!("{prefix}.translation"), &[0.0; 3], 3)?;
-    let rpy = p.doubles(&format!("{prefix}.rotation_rpy"), &[0.0; 3], 3)?;
-    Ok(Isometry3::from_parts(
-        Translation3::new(t[0], t[1], t[2]),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2])),
-    ))
+/// A pose from a translation (m) and roll, pitch, yaw (rad).
+fn pose([x, y, z]: [f64; 3], [roll, pitch, yaw]: [f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(roll, pitch, yaw)),
+    )
 }
 
 fn map_config(p: &mut ParamReader) -> Result<MapConfig, ConfigError> {
-    let defaults = OccupancyParams::default();
-    let resolution = p.double_between("map.resolution", 0.05, 0.0, f64::INFINITY)?;
+    let resolution = p.read(&schema::MAP_RESOLUTION)?;
+    let clamping_origins = [
+        p.origin(schema::MAP_CLAMPING_MIN.name),
+        p.origin(schema::MAP_CLAMPING_MAX.name),
+    ];
     let occupancy = OccupancyParams {
-        prob_hit: p.double_between("map.prob_hit", defaults.prob_hit, 0.0, 1.0)?,
-        prob_miss: p.double_between("map.prob_miss", defaults.prob_miss, 0.0, 1.0)?,
-        clamping_min: p.double_between("map.clamping_min", defaults.clamping_min, 0.0, 1.0)?,
-        clamping_max: p.double_between("map.clamping_max", defaults.clamping_max, 0.0, 1.0)?,
-        occupancy_threshold: p.double_between(
-            "map.occupancy_threshold",
-            defaults.occupancy_threshold,
-            0.0,
-            1.0,
-        )?,
+        prob_hit: p.read(&schema::MAP_PROB_HIT)?,
+        prob_miss: p.read(&schema::MAP_PROB_MISS)?,
+        clamping_min: p.read(&schema::MAP_CLAMPING_MIN)?,
+        clamping_max: p.read(&schema::MAP_CLAMPING_MAX)?,
+        occupancy_threshold: p.read(&schema::MAP_OCCUPANCY_THRESHOLD)?,
     };
-    OccupancyModel::new(occupancy).map_err(|e| ConfigError::Value {
-        name: "map".into(),
-        origin: ParamOrigin::CommandLine,
-        message: e.to_string(),
+    // The schema checks each probability; what is left is how they relate (the clamps' order).
+    OccupancyModel::new(occupancy).map_err(|e| {
+        let [min_origin, max_origin] = clamping_origins;
+        let (name, origin) = match min_origin {
+            ParamOrigin::Default => (schema::MAP_CLAMPING_MAX.name, max_origin),
+            origin => (schema::MAP_CLAMPING_MIN.name, origin),
+        };
+        ConfigError::Value {
+            name: name.into(),
+            origin,
+            message: e.to_string(),
+        }
     })?;
-    let static_cad = p.boolean("map.static_cad", true)?;
-    let self_filter_padding = p.double_at_least("map.self_filter_padding", 0.05, 0.0)?;
-    let file = p.path("map.file")?;
-    let (names, names_origin) = p.strings("map.cad.models")?;
+    let static_cad = p.read(&schema::MAP_STATIC_CAD)?;
+    let self_filter_padding = p.read(&schema::MAP_SELF_FILTER_PADDING)?;
+    let file = p.read(&schema::MAP_FILE)?;
+    let names_origin = p.origin(schema::CAD_MODELS.name);
+    let names = p.read(&schema::CAD_MODELS)?;
     let mut cad_models = Vec::new();
     for name in names {
-        let key = |suffix: &str| format!("map.cad.{name}.{suffix}");
-        let value_error = |suffix: &str, message: String| ConfigError::Value {
-            name: key(suffix),
-            origin: names_origin.clone().unwrap_or(ParamOrigin::CommandLine),
-            message,
-        };
-        let file = p.path(&key("file"))?.ok_or_else(|| {
-            value_error(
-                "file",
-                format!("CAD model '{name}' (listed in map.cad.models) needs a mesh file"),
-            )
-        })?;
-        let world_from_model = pose(p, &format!("map.cad.{name}"))?;
-        let scale = p.doubles(&key("scale"), &[1.0; 3], 3)?;
-        if scale.contains(&0.0) {
-            return Err(value_error(
-                "scale",
-                format!("scale must not be zero, got {scale:?}"),
-            ));
-        }
-        let mode = p.string(&key("mode"), "voxelize")?;
-        let points = p.integer_at_least(&key("sample_points"), 0, 0)?;
-        let density = p.double_at_least(&key("sample_density"), 0.0, 0.0)?;
-        let seed = p.integer_at_least(&key("seed"), 0, 0)? as u64;
-        let fill = p.boolean(&key("fill"), false)?;
-        let mode =
-            match mode.as_str() {
-                "voxelize" => CadMode::Voxelize,
-                "sample" => match (points > 0, density > 0.0) {
-                    (true, false) => CadMode::SampleCount {
-                        points: points as u64,
-                        seed,
-                    },
-                    (false, true) => CadMode::SampleDensity {
-                        per_square_metre: density,
-                        seed,
-                    },
-                    _ => return Err(value_error(
-                        "mode",
-                        "mode 'sample' needs exactly one of sample_points (approximate total) or \
-                         sample_density (points per m²) above zero"
-                            .into(),
-                    )),
-                },
-                other => {
-                    return Err(value_error(
-                        "mode",
-                        format!("unknown mode '{other}': 'voxelize' (default) or 'sample'"),
-                    ))
-                }
-            };
-        cad_models.push(CadModel {
-            name: name.clone(),
-            file,
-            world_from_model,
-            scale: Vector3::new(scale[0], scale[1], scale[2]),
-            mode,
-            fill,
-        });
+        cad_models.push(cad_model(p, name, &names_origin)?);
     }
     Ok(MapConfig {
         resolution,
@@ -554,5 +458,68 @@ fn map_config(p: &mut ParamReader) -> Result<MapConfig, ConfigError> {
         file,
         cad_models,
         self_filter_padding,
+    })
+}
+
+/// The CAD model `name`, listed in `map.cad.models` at `listed`.
+fn cad_model(
+    p: &mut ParamReader,
+    name: String,
+    listed: &ParamOrigin,
+) -> Result<CadModel, ConfigError> {
+    let file = p
+        .read_entry(&schema::CAD_FILE, &name)?
+        .ok_or_else(|| ConfigError::Value {
+            name: schema::CAD_FILE.name_for(&name),
+            origin: listed.clone(),
+            message: format!("CAD model '{name}' (listed in map.cad.models) needs a mesh file"),
+        })?;
+    let world_from_model = pose(
+        p.read_entry(&schema::CAD_TRANSLATION, &name)?,
+        p.read_entry(&schema::CAD_ROTATION, &name)?,
+    );
+    let scale_origin = p.origin(&schema::CAD_SCALE.name_for(&name));
+    let scale = p.read_entry(&schema::CAD_SCALE, &name)?;
+    if scale.contains(&0.0) {
+        return Err(ConfigError::Value {
+            name: schema::CAD_SCALE.name_for(&name),
+            origin: scale_origin,
+            message: format!("scale must not be zero, got {scale:?}"),
+        });
+    }
+    let mode_origin = p.origin(&schema::CAD_MODE.name_for(&name));
+    let mode = p.read_entry(&schema::CAD_MODE, &name)?;
+    let points = p.read_entry(&schema::CAD_SAMPLE_POINTS, &name)?;
+    let density = p.read_entry(&schema::CAD_SAMPLE_DENSITY, &name)?;
+    let seed = p.read_entry(&schema::CAD_SEED, &name)? as u64;
+    let fill = p.read_entry(&schema::CAD_FILL, &name)?;
+    let mode = match (mode.as_str(), points > 0, density > 0.0) {
+        ("sample", true, false) => CadMode::SampleCount {
+            points: points as u64,
+            seed,
+        },
+        ("sample", false, true) => CadMode::SampleDensity {
+            per_square_metre: density,
+            seed,
+        },
+        ("sample", _, _) => {
+            return Err(ConfigError::Value {
+                name: schema::CAD_MODE.name_for(&name),
+                origin: mode_origin,
+                message: "mode 'sample' needs exactly one of sample_points (approximate total) \
+                          or sample_density (points per m²) above zero"
+                    .into(),
+            })
+        }
+        // The schema allows only the two modes.
+        _ => CadMode::Voxelize,
+    };
+    Ok(CadModel {
+        name,
+        file,
+        world_from_model,
+        scale: Vector3::new(scale[0], scale[1], scale[2]),
+        mode,
+        fill,
     })
 }

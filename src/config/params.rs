@@ -5,8 +5,11 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use yaml_rust2::parser::{Event, MarkedEventReceiver, Parser};
+use yaml_rust2::scanner::Marker;
 use yaml_rust2::{Yaml, YamlLoader};
 
+use super::schema::{Kind, Param, Refusal, SCHEMA};
 use super::ConfigError;
 
 /// A parameter value with the types ROS 2 parameters have.
@@ -40,20 +43,39 @@ impl ParamValue {
     }
 }
 
-/// Where a parameter's value came from: paths in it are relative to that place.
+/// Where a parameter's value came from: errors name it, and paths in it are relative to it.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ParamOrigin {
-    /// A params file; relative paths are relative to its directory.
-    File(PathBuf),
-    /// The command line; relative paths are relative to the working directory.
-    CommandLine,
+    /// A params file, at a line (1-based) when known; relative paths are relative to its directory.
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The line of the parameter's key.
+        line: Option<usize>,
+    },
+    /// `-p NAME:=VALUE` of ODT's own command line; relative paths are relative to the working
+    /// directory.
+    Assignment,
+    /// `--ros-args -p NAME:=VALUE`; relative paths are relative to the working directory.
+    RosArgs,
+    /// A flag of the command line (`--urdf`, ...); relative paths as for [`Self::Assignment`].
+    Flag(&'static str),
+    /// Not set anywhere: the schema's default.
+    Default,
 }
 
 impl fmt::Display for ParamOrigin {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ParamOrigin::File(path) => write!(f, "{}", path.display()),
-            ParamOrigin::CommandLine => write!(f, "the command line"),
+            ParamOrigin::File {
+                path,
+                line: Some(line),
+            } => write!(f, "{}:{line}", path.display()),
+            ParamOrigin::File { path, line: None } => write!(f, "{}", path.display()),
+            ParamOrigin::Assignment => write!(f, "-p"),
+            ParamOrigin::RosArgs => write!(f, "--ros-args -p"),
+            ParamOrigin::Flag(flag) => write!(f, "{flag}"),
+            ParamOrigin::Default => write!(f, "the default"),
         }
     }
 }
@@ -94,7 +116,7 @@ impl Parameters {
                 "expected a mapping of node names to `ros__parameters`".into(),
             ));
         };
-        let origin = ParamOrigin::File(path.to_path_buf());
+        let lines = KeyLines::of(text);
         let mut matched = false;
         for (node, section) in nodes {
             let Yaml::String(node) = node else {
@@ -112,7 +134,12 @@ impl Parameters {
             for (key, value) in section {
                 match (key, value) {
                     (Yaml::String(k), Yaml::Hash(params)) if k == "ros__parameters" => {
-                        self.flatten("", params, &origin)?;
+                        let file = SectionOf {
+                            path,
+                            lines: &lines,
+                            keys: vec![node.clone(), k.clone()],
+                        };
+                        self.flatten(file, params)?;
                     }
                     (Yaml::String(k), Yaml::Null) if k == "ros__parameters" => {}
                     _ => {
@@ -134,9 +161,8 @@ impl Parameters {
 
     fn flatten(
         &mut self,
-        prefix: &str,
+        section: SectionOf<'_>,
         params: &yaml_rust2::yaml::Hash,
-        origin: &ParamOrigin,
     ) -> Result<(), ConfigError> {
         for (key, value) in params {
             let key = match key {
@@ -144,35 +170,39 @@ impl Parameters {
                 Yaml::Integer(i) => i.to_string(),
                 other => {
                     return Err(ConfigError::File {
-                        path: origin_path(origin),
+                        path: section.path.to_path_buf(),
                         message: format!(
-                            "parameter name {other:?} under '{prefix}' is not a string"
+                            "parameter name {other:?} under '{}' is not a string",
+                            section.name()
                         ),
                     })
                 }
             };
-            let name = if prefix.is_empty() {
-                key
-            } else {
-                format!("{prefix}.{key}")
-            };
+            let inner = section.child(key);
             match value {
-                Yaml::Hash(inner) => self.flatten(&name, inner, origin)?,
+                Yaml::Hash(params) => self.flatten(inner, params)?,
                 value => {
+                    let name = inner.name();
+                    let origin = inner.origin();
                     let value = to_param(value).map_err(|message| ConfigError::Type {
                         name: name.clone(),
                         origin: origin.clone(),
                         message,
                     })?;
-                    self.values.insert(name, (value, origin.clone()));
+                    self.values.insert(name, (value, origin));
                 }
             }
         }
         Ok(())
     }
 
-    /// Sets one parameter from `NAME:=VALUE`, the value read as YAML as ROS 2 does (`-p`).
-    pub fn set_from_assignment(&mut self, assignment: &str) -> Result<(), ConfigError> {
+    /// Sets one parameter from `NAME:=VALUE`, the value read as YAML as ROS 2 does (`-p`,
+    /// `--ros-args -p`: `origin` says which).
+    pub fn set_from_assignment(
+        &mut self,
+        assignment: &str,
+        origin: ParamOrigin,
+    ) -> Result<(), ConfigError> {
         let (name, text) = assignment
             .split_once(":=")
             .ok_or_else(|| ConfigError::Assignment {
@@ -187,14 +217,13 @@ impl Parameters {
             assignment: assignment.to_string(),
             message,
         })?;
-        self.set(name.trim(), value);
+        self.set(name.trim(), value, origin);
         Ok(())
     }
 
-    /// Sets one parameter from the command line.
-    pub fn set(&mut self, name: &str, value: ParamValue) {
-        self.values
-            .insert(name.to_string(), (value, ParamOrigin::CommandLine));
+    /// Sets one parameter.
+    pub fn set(&mut self, name: &str, value: ParamValue, origin: ParamOrigin) {
+        self.values.insert(name.to_string(), (value, origin));
     }
 
     /// The current value of a parameter, if set.
@@ -202,18 +231,107 @@ impl Parameters {
         self.values.get(name).map(|(value, _)| value)
     }
 
+    /// Every parameter set, by name, with its value and origin.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, &ParamValue, &ParamOrigin)> {
+        self.values
+            .iter()
+            .map(|(name, (value, origin))| (name.as_str(), value, origin))
+    }
+
     /// Takes parameters out by name and type; what is left at the end is unknown.
     pub fn reader(self) -> ParamReader {
         ParamReader {
             values: self.values,
+            entries: Vec::new(),
         }
     }
 }
 
-fn origin_path(origin: &ParamOrigin) -> PathBuf {
-    match origin {
-        ParamOrigin::File(path) => path.clone(),
-        ParamOrigin::CommandLine => PathBuf::from("<command line>"),
+/// Where in a params file a mapping lies: the file, the line of every key, the keys that lead
+/// to it (the node's section, `ros__parameters`, then the parameter's dotted name).
+struct SectionOf<'a> {
+    path: &'a Path,
+    lines: &'a KeyLines,
+    keys: Vec<String>,
+}
+
+impl SectionOf<'_> {
+    fn child(&self, key: String) -> Self {
+        let mut keys = self.keys.clone();
+        keys.push(key);
+        SectionOf {
+            path: self.path,
+            lines: self.lines,
+            keys,
+        }
+    }
+
+    /// The dotted parameter name (the keys after the section and `ros__parameters`).
+    fn name(&self) -> String {
+        self.keys.get(2..).unwrap_or_default().join(".")
+    }
+
+    fn origin(&self) -> ParamOrigin {
+        ParamOrigin::File {
+            path: self.path.to_path_buf(),
+            line: self.lines.line(&self.keys),
+        }
+    }
+}
+
+/// The line of every mapping key of a YAML text, by the keys that lead to it (yaml-rust2's tree
+/// has no positions; its parser's events do).
+#[derive(Default)]
+struct KeyLines {
+    lines: BTreeMap<Vec<String>, usize>,
+    /// Open containers; for a mapping, its current key once read.
+    open: Vec<Option<Option<String>>>,
+}
+
+impl KeyLines {
+    fn of(text: &str) -> Self {
+        let mut lines = KeyLines::default();
+        // The text parsed already; a failure here can only leave lines unknown.
+        let _ = Parser::new_from_str(text).load(&mut lines, false);
+        lines
+    }
+
+    fn line(&self, keys: &[String]) -> Option<usize> {
+        self.lines.get(keys).copied()
+    }
+
+    /// A value (scalar or container) ended: the enclosing mapping waits for its next key.
+    fn value_done(&mut self) {
+        if let Some(Some(key)) = self.open.last_mut() {
+            *key = None;
+        }
+    }
+}
+
+impl MarkedEventReceiver for KeyLines {
+    fn on_event(&mut self, event: Event, mark: Marker) {
+        match event {
+            Event::MappingStart(..) => self.open.push(Some(None)),
+            Event::SequenceStart(..) => self.open.push(None),
+            Event::MappingEnd | Event::SequenceEnd => {
+                self.open.pop();
+                self.value_done();
+            }
+            Event::Scalar(text, ..) => match self.open.last() {
+                Some(Some(None)) => {
+                    let mut keys: Vec<String> =
+                        self.open.iter().flatten().flatten().cloned().collect();
+                    keys.push(text.clone());
+                    self.lines.entry(keys).or_insert(mark.line());
+                    if let Some(Some(key)) = self.open.last_mut() {
+                        *key = Some(text);
+                    }
+                }
+                _ => self.value_done(),
+            },
+            Event::Alias(_) => self.value_done(),
+            _ => {}
+        }
     }
 }
 
@@ -309,247 +427,103 @@ fn to_param(value: &Yaml) -> Result<ParamValue, String> {
     }
 }
 
-/// Typed access to parameters by name; each parameter is taken once, and what is never taken is
-/// an unknown parameter.
+/// Typed access to parameters by their schema entries; each parameter is taken once, and what is
+/// never taken is an unknown parameter.
 pub struct ParamReader {
     values: BTreeMap<String, (ParamValue, ParamOrigin)>,
+    /// The entries of every list of named entries read: (template prefix, names).
+    entries: Vec<(&'static str, Vec<String>)>,
 }
 
 impl ParamReader {
-    fn take(&mut self, name: &str) -> Option<(ParamValue, ParamOrigin)> {
-        self.values.remove(name)
-    }
-
-    fn type_error(
-        name: &str,
-        origin: ParamOrigin,
-        expected: &str,
-        got: &ParamValue,
-    ) -> ConfigError {
-        ConfigError::Type {
-            name: name.to_string(),
-            origin,
-            message: format!("expected {expected}, got {} {got:?}", got.type_name()),
+    /// The value of `param`: as set, checked against the schema, or its default.
+    pub fn read<K: Kind>(&mut self, param: &Param<K>) -> Result<K::Value, ConfigError> {
+        if let Some(prefix) = param.kind.entries() {
+            // The entries' names, for the names of their template parameters.
+            let names = match self.values.get(param.name) {
+                Some((ParamValue::StringArray(names), _)) => names.clone(),
+                _ => Vec::new(),
+            };
+            self.entries.push((prefix, names));
         }
+        self.take(param, param.name.to_string(), None)
     }
 
-    /// Where a parameter not yet taken was set (the command line when it was not set at all).
+    /// The value of the template `param` for the list entry `entry`.
+    pub fn read_entry<K: Kind>(
+        &mut self,
+        param: &Param<K>,
+        entry: &str,
+    ) -> Result<K::Value, ConfigError> {
+        self.take(param, param.name_for(entry), None)
+    }
+
+    /// [`Self::read_entry`], with `default` in place of the schema's (an entry that inherits
+    /// another parameter's value).
+    pub fn read_entry_or<K: Kind>(
+        &mut self,
+        param: &Param<K>,
+        entry: &str,
+        default: K::Value,
+    ) -> Result<K::Value, ConfigError> {
+        self.take(param, param.name_for(entry), Some(default))
+    }
+
+    fn take<K: Kind>(
+        &mut self,
+        param: &Param<K>,
+        name: String,
+        default: Option<K::Value>,
+    ) -> Result<K::Value, ConfigError> {
+        let Some((value, origin)) = self.values.remove(&name) else {
+            return Ok(default.unwrap_or_else(|| param.kind.default_value()));
+        };
+        param
+            .kind
+            .convert(&value, &origin)
+            .map_err(|refusal| match refusal {
+                Refusal::Type(expected) => ConfigError::Type {
+                    message: format!("expected {expected}, got {} {value:?}", value.type_name()),
+                    name,
+                    origin,
+                },
+                Refusal::Value(message) => ConfigError::Value {
+                    name,
+                    origin,
+                    message,
+                },
+            })
+    }
+
+    /// Where a parameter not yet taken was set ([`ParamOrigin::Default`] when it was not).
     pub fn origin(&self, name: &str) -> ParamOrigin {
         self.values
             .get(name)
-            .map_or(ParamOrigin::CommandLine, |(_, o)| o.clone())
+            .map_or(ParamOrigin::Default, |(_, o)| o.clone())
     }
 
-    pub fn string(&mut self, name: &str, default: &str) -> Result<String, ConfigError> {
-        match self.take(name) {
-            None => Ok(default.to_string()),
-            Some((ParamValue::String(s), _)) => Ok(s),
-            Some((other, origin)) => Err(Self::type_error(name, origin, "a string", &other)),
-        }
-    }
-
-    /// A finite double; integers are taken as doubles.
-    pub fn double(&mut self, name: &str, default: f64) -> Result<f64, ConfigError> {
-        let (value, origin) = match self.take(name) {
-            None => return Ok(default),
-            Some((ParamValue::Double(v), origin)) => (v, origin),
-            Some((ParamValue::Integer(v), origin)) => (v as f64, origin),
-            Some((other, origin)) => {
-                return Err(Self::type_error(name, origin, "a double", &other))
-            }
+    /// Fails on any parameter nobody took, naming it and the nearest known name: the schema's
+    /// names, its templates filled in with the entries of the lists read.
+    pub fn finish(self) -> Result<(), ConfigError> {
+        let Some((name, (_, origin))) = self.values.into_iter().next() else {
+            return Ok(());
         };
-        if value.is_finite() {
-            Ok(value)
-        } else {
-            Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: format!("{value} is not a finite number"),
-            })
-        }
-    }
-
-    /// A finite double of at least `min`.
-    pub fn double_at_least(
-        &mut self,
-        name: &str,
-        default: f64,
-        min: f64,
-    ) -> Result<f64, ConfigError> {
-        let origin = self.values.get(name).map(|(_, o)| o.clone());
-        let value = self.double(name, default)?;
-        match origin {
-            Some(origin) if value < min => Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: format!("{value} is below the minimum {min}"),
-            }),
-            _ => Ok(value),
-        }
-    }
-
-    /// A boolean.
-    pub fn boolean(&mut self, name: &str, default: bool) -> Result<bool, ConfigError> {
-        match self.take(name) {
-            None => Ok(default),
-            Some((ParamValue::Bool(b), _)) => Ok(b),
-            Some((other, origin)) => Err(Self::type_error(name, origin, "a boolean", &other)),
-        }
-    }
-
-    /// An integer of at least `min`.
-    pub fn integer_at_least(
-        &mut self,
-        name: &str,
-        default: i64,
-        min: i64,
-    ) -> Result<i64, ConfigError> {
-        match self.take(name) {
-            None => Ok(default),
-            Some((ParamValue::Integer(v), origin)) if v < min => Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: format!("{v} is below the minimum {min}"),
-            }),
-            Some((ParamValue::Integer(v), _)) => Ok(v),
-            Some((other, origin)) => Err(Self::type_error(name, origin, "an integer", &other)),
-        }
-    }
-
-    /// A double strictly between `low` and `high`.
-    pub fn double_between(
-        &mut self,
-        name: &str,
-        default: f64,
-        low: f64,
-        high: f64,
-    ) -> Result<f64, ConfigError> {
-        let origin = self.values.get(name).map(|(_, o)| o.clone());
-        let value = self.double(name, default)?;
-        match origin {
-            Some(origin) if !(value > low && value < high) => Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: format!("{value} is not strictly between {low} and {high}"),
-            }),
-            _ => Ok(value),
-        }
-    }
-
-    /// One of `choices` (a string).
-    pub fn choice(
-        &mut self,
-        name: &str,
-        default: &str,
-        choices: &[&str],
-    ) -> Result<String, ConfigError> {
-        let origin = self.values.get(name).map(|(_, o)| o.clone());
-        let value = self.string(name, default)?;
-        match origin {
-            Some(origin) if !choices.contains(&value.as_str()) => Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: format!("'{value}' is not one of {}", choices.join(", ")),
-            }),
-            _ => Ok(value),
-        }
-    }
-
-    /// A string that is not empty.
-    pub fn non_empty_string(&mut self, name: &str, default: &str) -> Result<String, ConfigError> {
-        let origin = self.values.get(name).map(|(_, o)| o.clone());
-        let value = self.string(name, default)?;
-        match origin {
-            Some(origin) if value.is_empty() => Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: "must not be empty".into(),
-            }),
-            _ => Ok(value),
-        }
-    }
-
-    /// A double array of exactly `len` finite values.
-    /// `len` finite doubles, or `None` when the parameter is absent or `[]`.
-    pub fn optional_doubles(
-        &mut self,
-        name: &str,
-        len: usize,
-    ) -> Result<Option<Vec<f64>>, ConfigError> {
-        match self.values.get(name) {
-            None | Some((ParamValue::EmptyArray, _)) => {
-                self.take(name);
-                Ok(None)
+        let mut known = Vec::new();
+        for param in SCHEMA {
+            match param.name().split_once(".*.") {
+                None => known.push(param.name().to_string()),
+                Some((prefix, rest)) => {
+                    for (_, names) in self.entries.iter().filter(|(p, _)| *p == prefix) {
+                        known.extend(names.iter().map(|n| format!("{prefix}.{n}.{rest}")));
+                    }
+                }
             }
-            Some(_) => self.doubles(name, &[], len).map(Some),
         }
-    }
-
-    pub fn doubles(
-        &mut self,
-        name: &str,
-        default: &[f64],
-        len: usize,
-    ) -> Result<Vec<f64>, ConfigError> {
-        let (values, origin) = match self.take(name) {
-            None => return Ok(default.to_vec()),
-            Some((ParamValue::DoubleArray(v), origin)) => (v, origin),
-            Some((ParamValue::IntegerArray(v), origin)) => {
-                (v.into_iter().map(|i| i as f64).collect(), origin)
-            }
-            Some((other, origin)) => {
-                return Err(Self::type_error(
-                    name,
-                    origin,
-                    &format!("an array of {len} doubles"),
-                    &other,
-                ))
-            }
-        };
-        if values.len() != len || !values.iter().all(|v| v.is_finite()) {
-            return Err(ConfigError::Value {
-                name: name.to_string(),
-                origin,
-                message: format!("expected {len} finite numbers, got {values:?}"),
-            });
-        }
-        Ok(values)
-    }
-
-    /// A string array, each entry with the origin it came from.
-    pub fn strings(
-        &mut self,
-        name: &str,
-    ) -> Result<(Vec<String>, Option<ParamOrigin>), ConfigError> {
-        match self.take(name) {
-            None => Ok((Vec::new(), None)),
-            Some((ParamValue::StringArray(v), origin)) => Ok((v, Some(origin))),
-            Some((ParamValue::EmptyArray, origin)) => Ok((Vec::new(), Some(origin))),
-            Some((other, origin)) => Err(Self::type_error(name, origin, "a string array", &other)),
-        }
-    }
-
-    /// A path: relative to the params file it came from, or to the working directory from the
-    /// command line. An empty string is no path.
-    pub fn path(&mut self, name: &str) -> Result<Option<PathBuf>, ConfigError> {
-        match self.take(name) {
-            None => Ok(None),
-            Some((ParamValue::String(s), _)) if s.is_empty() => Ok(None),
-            Some((ParamValue::String(s), origin)) => Ok(Some(resolve_path(&s, &origin))),
-            Some((other, origin)) => Err(Self::type_error(name, origin, "a path string", &other)),
-        }
-    }
-
-    /// Fails on any parameter nobody took, naming it and the known ones.
-    pub fn finish(self, known: &[&str]) -> Result<(), ConfigError> {
-        match self.values.into_iter().next() {
-            None => Ok(()),
-            Some((name, (_, origin))) => Err(ConfigError::Unknown {
-                suggestion: closest(&name, known),
-                name,
-                origin,
-            }),
-        }
+        Err(ConfigError::Unknown {
+            suggestion: closest(&name, &known),
+            name,
+            origin,
+        })
     }
 }
 
@@ -557,7 +531,7 @@ impl ParamReader {
 pub fn resolve_path(text: &str, origin: &ParamOrigin) -> PathBuf {
     let path = PathBuf::from(text);
     match origin {
-        ParamOrigin::File(file) if path.is_relative() => {
+        ParamOrigin::File { path: file, .. } if path.is_relative() => {
             file.parent().map(|dir| dir.join(&path)).unwrap_or(path)
         }
         _ => path,
@@ -565,13 +539,13 @@ pub fn resolve_path(text: &str, origin: &ParamOrigin) -> PathBuf {
 }
 
 /// The known name nearest to a mistyped one, if any is close.
-fn closest(name: &str, known: &[&str]) -> Option<String> {
+fn closest(name: &str, known: &[String]) -> Option<String> {
     known
         .iter()
-        .map(|k| (edit_distance(name, k), *k))
+        .map(|k| (edit_distance(name, k), k))
         .filter(|(d, k)| *d <= 3.max(k.len() / 4))
         .min()
-        .map(|(_, k)| k.to_string())
+        .map(|(_, k)| k.clone())
 }
 
 fn edit_distance(a: &str, b: &str) -> usize {

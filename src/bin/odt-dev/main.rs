@@ -78,6 +78,13 @@ enum Command {
         #[arg(long)]
         output: PathBuf,
     },
+    /// Write the parameters' documentation from the schema: config/params.yaml's comments (its
+    /// values kept) and docs/configuration.md's table.
+    Docs {
+        /// The repository's root.
+        #[arg(long, value_name = "DIR", default_value = ".")]
+        root: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -130,5 +137,26 @@ fn run(command: Command) -> Result<()> {
             println!("{}", serde_json::to_string(&value)?);
             Ok(())
         }
+        Command::Docs { root } => write_docs(&root),
     }
+}
+
+fn write_docs(root: &std::path::Path) -> Result<()> {
+    use odt::config::{docs, Parameters, NODE_NAME};
+    let params = root.join("config/params.yaml");
+    let mut values = Parameters::default();
+    values.read_file(&params, NODE_NAME)?;
+    std::fs::write(&params, docs::params_file(&values))
+        .with_context(|| format!("{}", params.display()))?;
+    let page = root.join("docs/configuration.md");
+    let text = std::fs::read_to_string(&page).with_context(|| format!("{}", page.display()))?;
+    let text = docs::with_table(&text).with_context(|| {
+        format!(
+            "{}: no generated table between its marker lines",
+            page.display()
+        )
+    })?;
+    std::fs::write(&page, text).with_context(|| format!("{}", page.display()))?;
+    println!("wrote {} and {}", params.display(), page.display());
+    Ok(())
 }
