@@ -59,6 +59,8 @@
 //! # Ok::<(), odt_core::map::MapError>(())
 //! ```
 
+#![deny(missing_docs)]
+
 pub mod distance;
 pub mod map;
 pub mod mesh;

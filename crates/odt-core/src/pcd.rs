@@ -17,8 +17,11 @@ use crate::text_lines::TextLines;
 /// organized cloud keeps its grid; callers skip them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PointCloudFile {
+    /// Points per row (the header's `WIDTH`); the point count for an unorganized cloud.
     pub width: usize,
+    /// Rows (the header's `HEIGHT`); 1 for an unorganized cloud.
     pub height: usize,
+    /// The x, y, z of every point, in the file's frame and units; `width × height` of them.
     pub points: Vec<Point3<f32>>,
 }
 
@@ -27,7 +30,9 @@ pub struct PointCloudFile {
 #[derive(Debug, Error)]
 #[error("{path}: {message}")]
 pub struct PcdError {
+    /// The PCD file.
     pub path: PathBuf,
+    /// What is wrong, and where.
     pub message: String,
 }
 

@@ -25,8 +25,11 @@ use narrow::NarrowCylinder;
 /// reader check this).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlacedCylinder {
+    /// Radius, m.
     pub radius: f64,
+    /// Half the length along the axis, m.
     pub half_height: f64,
+    /// The cylinder frame in the world frame: origin at the cylinder's center, z along its axis.
     pub world_from_cylinder: Isometry3<f64>,
 }
 
@@ -59,6 +62,7 @@ pub enum Method {
 }
 
 impl Method {
+    /// The method's name in the `distance.method` parameter: `search` or `bounding_box`.
     pub fn name(self) -> &'static str {
         match self {
             Method::Search => "search",
@@ -66,6 +70,7 @@ impl Method {
         }
     }
 
+    /// The method whose [`Self::name`] is `name`; `None` for any other string.
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "search" => Some(Method::Search),
@@ -80,12 +85,14 @@ impl Method {
 pub struct DistanceQuery {
     /// The margin d: obstacles farther than this are out of range, m, >= 0.
     pub margin: f64,
+    /// How the voxels are found.
     pub method: Method,
 }
 
 /// The state of one cylinder's result (the values of `odt_msgs/CylinderDistance.status`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
+    /// An occupied voxel within the margin: the distance and the closest pair are given.
     Ok = 0,
     /// No occupied voxel within the margin.
     OutOfRange = 1,
@@ -96,6 +103,7 @@ pub enum Status {
 }
 
 impl Status {
+    /// The constant's name in `odt_msgs/CylinderDistance`, such as `OUT_OF_RANGE`.
     pub fn name(self) -> &'static str {
         match self {
             Status::Ok => "OK",
@@ -109,8 +117,11 @@ impl Status {
 /// The nearest voxel of a cylinder and the closest points, world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ClosestPair {
+    /// The point of the cylinder closest to the voxel.
     pub cylinder_point: Point3<f64>,
+    /// The point of the voxel's cube closest to the cylinder.
     pub obstacle_point: Point3<f64>,
+    /// Center of the nearest voxel.
     pub voxel_center: Point3<f64>,
     /// Edge of the voxel, m.
     pub voxel_size: f64,
@@ -119,6 +130,7 @@ pub struct ClosestPair {
 /// One cylinder's result.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderDistance {
+    /// Whether an occupied voxel was found within the margin, and if not, why not.
     pub status: Status,
     /// m; +inf when out of range, NaN without a pose or a map, 0 in collision.
     pub distance: f64,
@@ -146,6 +158,7 @@ impl CylinderDistance {
 /// The results of one query, in the order of the cylinders asked for.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DistanceReport {
+    /// One result per cylinder asked for.
     pub cylinders: Vec<CylinderDistance>,
     /// Occupied voxels the narrow phase considered: those in the box for `BoundingBox`, those
     /// the search reached for `Search`.

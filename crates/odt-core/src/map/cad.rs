@@ -19,20 +19,33 @@ pub enum CadMode {
     /// Every cell the surface touches (conservative: no sampling gap).
     Voxelize,
     /// About `points` random surface samples in all, spread by area.
-    SampleCount { points: u64, seed: u64 },
+    SampleCount {
+        /// Samples wanted over the whole surface.
+        points: u64,
+        /// Seed of the random draws: the same seed and mesh give the same samples.
+        seed: u64,
+    },
     /// Random surface samples at `per_square_metre`.
-    SampleDensity { per_square_metre: f64, seed: u64 },
+    SampleDensity {
+        /// Samples per m² of surface, after scaling; > 0.
+        per_square_metre: f64,
+        /// Seed of the random draws: the same seed and mesh give the same samples.
+        seed: u64,
+    },
 }
 
 /// One CAD model of the cell, as configured.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CadModel {
+    /// What reports and errors call the model.
     pub name: String,
+    /// The mesh file (STL, OBJ, COLLADA or PLY).
     pub file: PathBuf,
     /// Pose of the model's frame in the world frame.
     pub world_from_model: Isometry3<f64>,
     /// Scale per axis applied in the model's frame before the pose (file units to metres).
     pub scale: Vector3<f64>,
+    /// How the surface becomes occupied cells.
     pub mode: CadMode,
     /// Also occupy the inside of a watertight model.
     pub fill: bool,
@@ -41,7 +54,9 @@ pub struct CadModel {
 /// What inserting a model did.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CadReport {
+    /// Triangles in the mesh.
     pub triangles: usize,
+    /// Triangles of exactly zero area after scaling and placing; inserted all the same.
     pub degenerate_triangles: usize,
     /// m², after scaling.
     pub surface_area: f64,
@@ -53,6 +68,8 @@ pub struct CadReport {
     pub filled_cells: usize,
     /// Edges not shared by exactly two triangles (0 for a watertight, manifold mesh).
     pub open_or_non_manifold_edges: usize,
+    /// Problems that did not stop the insertion (an open mesh, a fill that found no inside), one
+    /// message each.
     pub warnings: Vec<String>,
 }
 

@@ -16,11 +16,14 @@ const TREE_TYPE: &str = "OcTree";
 /// The two formats, chosen by file extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MapFormat {
+    /// OctoMap's `.bt`: occupied or free per node, no log-odds.
     Binary,
+    /// OctoMap's `.ot`: every node's log-odds.
     Full,
 }
 
 impl MapFormat {
+    /// The format of a file by its extension, `.bt` or `.ot` in any case; another is an error.
     pub fn from_path(path: &Path) -> Result<Self, MapError> {
         match path
             .extension()
@@ -66,6 +69,7 @@ impl OccupancyMap {
         crate::whole_file::write(path, &bytes).map_err(error)
     }
 
+    /// The map as the contents of a file of `format`, header included.
     pub fn to_bytes(&self, format: MapFormat) -> Vec<u8> {
         let mut data = Vec::new();
         let size = match format {

@@ -16,6 +16,7 @@ const HIT: usize = 1;
 /// What one insertion did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct InsertionReport {
+    /// Points given, skipped ones included.
     pub points: usize,
     /// NaN or infinite points, skipped.
     pub non_finite: usize,

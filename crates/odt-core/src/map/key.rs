@@ -25,6 +25,7 @@ impl Key {
         u64::from(self.0[0]) | u64::from(self.0[1]) << 16 | u64::from(self.0[2]) << 32
     }
 
+    /// The key whose [`Self::morton`] code is `code`; bits from the 48th up are ignored.
     pub fn from_morton(code: u64) -> Self {
         Key([
             compact_bits(code),

@@ -31,10 +31,21 @@ use octree::{BrickUpdate, KeyBox, NodeRef, Octree};
 /// A map that cannot be made, read or written; names the file or the parameter.
 #[derive(Debug, Error)]
 pub enum MapError {
+    /// A parameter is out of range: the resolution, an occupancy probability, a CAD model's
+    /// scale or sample density, or a sampling or solid fill too large to do.
     #[error("map parameter: {0}")]
     Parameter(String),
+    /// A file cannot be read or written, or its contents are unusable: an unknown extension, a
+    /// malformed OctoMap file, another resolution than the configured one, a bad CAD mesh.
     #[error("{path}: {message}")]
-    File { path: PathBuf, message: String },
+    File {
+        /// The map or mesh file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Data handed to the map cannot be inserted: a sensor origin outside the map's extent or not
+    /// finite, a negative max range, a CAD triangle outside the extent.
     #[error("{0}")]
     Input(String),
 }
@@ -44,11 +55,13 @@ pub enum MapError {
 pub struct MapConfig {
     /// Edge of a cell, m.
     pub resolution: f64,
+    /// The occupancy model's probabilities (`map.prob_hit` and the others).
     pub occupancy: OccupancyParams,
     /// CAD cells are static: sensor rays never clear them.
     pub static_cad: bool,
     /// An OctoMap file (`.bt`, `.ot`) to start from.
     pub file: Option<PathBuf>,
+    /// The CAD models inserted after the file, in this order.
     pub cad_models: Vec<CadModel>,
     /// Points within this distance of the robot's cylinders are the robot, not obstacles, m.
     pub self_filter_padding: f64,
@@ -57,7 +70,9 @@ pub struct MapConfig {
 /// An axis-aligned box in the world frame, m.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aabb {
+    /// The lowest corner: the smallest x, y and z.
     pub min: Point3<f64>,
+    /// The highest corner: the largest x, y and z.
     pub max: Point3<f64>,
 }
 
@@ -82,16 +97,20 @@ impl Aabb {
 /// A leaf of the map: a cube of `size` metres centered on `center`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Voxel {
+    /// The cube's center, world frame, m.
     pub center: Point3<f64>,
+    /// Edge of the cube, m.
     pub size: f64,
     /// 16 for a single cell, less for pruned leaves (twice as large per level).
     pub depth: u8,
+    /// The leaf's occupancy, in log-odds.
     pub log_odds: f32,
     /// The lowest full-depth cell inside the voxel.
     pub min_key: Key,
 }
 
 impl Voxel {
+    /// The cube as a box, world frame.
     pub fn bounds(&self) -> Aabb {
         let half = nalgebra::Vector3::repeat(self.size / 2.0);
         Aabb {
@@ -113,6 +132,7 @@ pub struct SearchRegion(KeyBox);
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MapNode {
     node: NodeRef,
+    /// The cube's center, world frame, m.
     pub center: Point3<f64>,
     /// Edge of the cube, m.
     pub size: f64,
@@ -123,11 +143,13 @@ pub struct MapNode {
 /// Counts and sizes of a map (what `odt map info` prints).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MapStats {
+    /// Edge of a cell, m.
     pub resolution: f64,
     /// Nodes of the tree, inner ones included (OctoMap's `size()`).
     pub nodes: usize,
     /// Known leaves, free and occupied (OctoMap's `getNumLeafNodes()`).
     pub leaves: usize,
+    /// Leaves at or above the occupancy threshold.
     pub occupied_leaves: usize,
     /// Full-depth cells marked static (from CAD models).
     pub static_cells: usize,
@@ -235,14 +257,17 @@ impl OccupancyMap {
         Ok((map, reports))
     }
 
+    /// The coordinate/key conversions at the map's resolution.
     pub fn grid(&self) -> &Grid {
         &self.grid
     }
 
+    /// Edge of a cell, m.
     pub fn resolution(&self) -> f64 {
         self.grid.resolution()
     }
 
+    /// The occupancy model: the parameters, in log-odds.
     pub fn model(&self) -> &OccupancyModel {
         &self.model
     }
@@ -266,10 +291,12 @@ impl OccupancyMap {
         self.insert_threads = threads.max(1);
     }
 
+    /// With `protect` (the default), sensor rays never clear static cells; without, they may.
     pub fn set_protect_static(&mut self, protect: bool) {
         self.protect_static = protect;
     }
 
+    /// Whether a value in log-odds is at or above the map's occupancy threshold.
     pub fn is_occupied(&self, log_odds: f32) -> bool {
         self.model.is_occupied(log_odds)
     }
@@ -531,6 +558,7 @@ impl OccupancyMap {
         self.static_cells.clear();
     }
 
+    /// Counts and sizes of the map, by a walk over every leaf.
     pub fn stats(&self) -> MapStats {
         let mut leaves = 0;
         let mut occupied_leaves = 0;

@@ -38,15 +38,23 @@ pub fn log_odds(probability: f64) -> f32 {
 /// The occupancy parameters in log-odds, as the tree uses them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OccupancyModel {
+    /// The probabilities the model was made from.
     pub params: OccupancyParams,
+    /// Added to a cell's log-odds for a hit (> 0 unless `prob_hit` is 0.5).
     pub hit: f32,
+    /// Added to a cell's log-odds for a miss (< 0 unless `prob_miss` is 0.5).
     pub miss: f32,
+    /// Updates clamp a cell's log-odds to at least this.
     pub clamp_min: f32,
+    /// Updates clamp a cell's log-odds to at most this.
     pub clamp_max: f32,
+    /// A cell at or above this log-odds is occupied.
     pub threshold: f32,
 }
 
 impl OccupancyModel {
+    /// Checks the parameters (probabilities strictly between 0 and 1, a hit raising occupancy
+    /// and a miss lowering it, the clamps in order) and converts them to log-odds.
     pub fn new(params: OccupancyParams) -> Result<Self, MapError> {
         let open = |name: &str, p: f64| {
             if p > 0.0 && p < 1.0 {
@@ -90,6 +98,7 @@ impl OccupancyModel {
         })
     }
 
+    /// Whether a value in log-odds is at or above the threshold.
     pub fn is_occupied(&self, log_odds: f32) -> bool {
         log_odds >= self.threshold
     }

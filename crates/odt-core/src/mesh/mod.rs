@@ -12,7 +12,9 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 #[error("{path}: {message}")]
 pub struct MeshError {
+    /// The mesh file.
     pub path: PathBuf,
+    /// What is wrong.
     pub message: String,
 }
 
@@ -22,6 +24,7 @@ pub struct MeshError {
 /// (zero-area) triangles are kept: whether they matter is the caller's decision.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TriangleMesh {
+    /// Every vertex, in the file's units and frame.
     pub vertices: Vec<Point3<f64>>,
     /// Indices into `vertices`, all in range.
     pub triangles: Vec<[u32; 3]>,

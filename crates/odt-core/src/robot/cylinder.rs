@@ -12,7 +12,9 @@ pub struct Cylinder {
     pub name: String,
     /// The link the cylinder is fixed to.
     pub link: String,
+    /// Radius, m.
     pub radius: f64,
+    /// Half the length along the axis, m.
     pub half_height: f64,
     /// The cylinder frame in the link frame: p_link = link_from_cylinder * p_cylinder.
     pub link_from_cylinder: Isometry3<f64>,

@@ -26,7 +26,9 @@ const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 /// A robot as the XML description gives it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RobotDescription {
+    /// The robot's maker (the `brand` attribute; empty if absent).
     pub brand: String,
+    /// The robot's model (the `model` attribute; empty if absent).
     pub model: String,
     /// The robot's root link, the frame `world_from_root` places.
     pub root_frame: String,

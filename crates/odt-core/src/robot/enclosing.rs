@@ -9,8 +9,11 @@ use super::urdf::PrimitiveShape;
 /// A cylinder's size and frame: radius and half height in m, the cylinder frame in the geometry frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnclosingCylinder {
+    /// Radius, m.
     pub radius: f64,
+    /// Half the length along the axis (the cylinder frame's z), m.
     pub half_height: f64,
+    /// The cylinder frame in the geometry frame: centered on the cylinder, z along its axis.
     pub geometry_from_cylinder: Isometry3<f64>,
 }
 

@@ -11,6 +11,7 @@ use thiserror::Error;
 /// How a joint moves its child link relative to its parent.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum JointKind {
+    /// No motion: the child keeps the joint frame; takes no position.
     Fixed,
     /// Rotation about the axis, limited to [lower, upper] rad.
     Revolute,
@@ -23,62 +24,99 @@ pub enum JointKind {
 /// Position limits of a joint: rad for rotations, m for translations.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct JointLimits {
+    /// The lowest position, rad or m.
     pub lower: f64,
+    /// The highest position, rad or m.
     pub upper: f64,
 }
 
 /// A joint whose position follows another's: `position = multiplier * leader + offset`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mimic {
+    /// The name of the joint followed.
     pub leader: String,
+    /// Scales the leader's position.
     pub multiplier: f64,
+    /// Added after scaling, rad or m.
     pub offset: f64,
 }
 
 /// A joint as a source describes it, by link names.
 #[derive(Clone, Debug)]
 pub struct JointDefinition {
+    /// Unique among the tree's joints; what joint states call it.
     pub name: String,
+    /// How it moves.
     pub kind: JointKind,
+    /// The link it hangs on.
     pub parent_link: String,
+    /// The link it moves.
     pub child_link: String,
     /// The joint frame in the parent link frame (the URDF `<origin>`).
     pub parent_from_joint: Isometry3<f64>,
     /// The motion axis in the joint frame.
     pub axis: Unit<Vector3<f64>>,
+    /// The position range (revolute and prismatic joints); `None`: unlimited.
     pub limits: Option<JointLimits>,
+    /// The joint it follows, if its position is another's.
     pub mimic: Option<Mimic>,
 }
 
 /// A structural defect of a tree: a loop, two roots, a dangling name.
 #[derive(Debug, Error, PartialEq)]
 pub enum TreeError {
+    /// Two links have this name.
     #[error("two links are named '{0}'")]
     DuplicateLink(String),
+    /// Two joints have this name.
     #[error("two joints are named '{0}'")]
     DuplicateJoint(String),
+    /// A joint names a parent or child link that is not in the tree.
     #[error("joint '{joint}': {role} link '{link}' does not exist")]
     UnknownLink {
+        /// The joint.
         joint: String,
+        /// `"parent"` or `"child"`.
         role: &'static str,
+        /// The missing link's name.
         link: String,
     },
+    /// A link is the child of two joints.
     #[error("link '{link}' is the child of two joints, '{first}' and '{second}' (a loop: a tree has one parent per link)")]
     TwoParents {
+        /// The link.
         link: String,
+        /// The joint found first with it as child.
         first: String,
+        /// The second such joint.
         second: String,
     },
+    /// Every link has a parent joint, so none is the root.
     #[error("the links form a loop: every link has a parent, so there is no root")]
     NoRoot,
+    /// More than one link has no parent joint; holds their names.
     #[error("the tree has {} roots ({}); a robot has exactly one", .0.len(), .0.join(", "))]
     ManyRoots(Vec<String>),
+    /// These links cannot be reached from the root: they lie on, or hang from, a loop of joints.
     #[error("links {0:?} are not reachable from the root (a loop)")]
     Unreachable(Vec<String>),
+    /// A joint mimics a joint that is not in the tree.
     #[error("joint '{joint}' mimics joint '{leader}', which does not exist")]
-    UnknownMimicLeader { joint: String, leader: String },
+    UnknownMimicLeader {
+        /// The mimicking joint.
+        joint: String,
+        /// The missing leader's name.
+        leader: String,
+    },
+    /// A joint mimics a fixed joint, which has no position to follow.
     #[error("joint '{joint}' mimics the fixed joint '{leader}'")]
-    FixedMimicLeader { joint: String, leader: String },
+    FixedMimicLeader {
+        /// The mimicking joint.
+        joint: String,
+        /// The fixed leader.
+        leader: String,
+    },
+    /// Following the mimics from this joint never reaches a joint with its own position.
     #[error("mimic joints form a cycle through '{0}'")]
     MimicCycle(String),
 }
@@ -205,22 +243,27 @@ impl KinematicTree {
         })
     }
 
+    /// The link names, in the order given; a link's index is its place here.
     pub fn links(&self) -> &[String] {
         &self.links
     }
 
+    /// The joints, in the order given; a joint's index is its place here.
     pub fn joints(&self) -> &[JointDefinition] {
         &self.joints
     }
 
+    /// The one link without a parent joint.
     pub fn root_link(&self) -> &str {
         &self.links[self.root]
     }
 
+    /// The index of the link named `name` in [`Self::links`].
     pub fn link_index(&self, name: &str) -> Option<usize> {
         self.link_index.get(name).copied()
     }
 
+    /// The index of the joint named `name` in [`Self::joints`].
     pub fn joint_index(&self, name: &str) -> Option<usize> {
         self.joint_index.get(name).copied()
     }
@@ -346,13 +389,22 @@ pub struct JointPositions {
 /// Something worth telling about a joint value that was still taken (or, for a mimic, passed over).
 #[derive(Clone, Debug, PartialEq)]
 pub enum JointWarning {
+    /// The value is outside the joint's limits; it is taken as given, not clamped.
     OutsideLimits {
+        /// The joint.
         joint: String,
+        /// The value given, rad or m.
         value: f64,
+        /// The joint's limits.
         limits: JointLimits,
     },
     /// A mimic joint's value is computed from its leader; the given one is not used.
-    MimicIgnored { joint: String, leader: String },
+    MimicIgnored {
+        /// The mimic joint given a value.
+        joint: String,
+        /// The joint it follows.
+        leader: String,
+    },
 }
 
 impl fmt::Display for JointWarning {
@@ -446,10 +498,18 @@ impl JointPositions {
 /// A joint value that cannot be taken.
 #[derive(Debug, Error, PartialEq)]
 pub enum JointValueError {
+    /// No joint of the tree has this name.
     #[error("joint '{0}' is not in the robot")]
     UnknownJoint(String),
+    /// The value is NaN or infinite.
     #[error("joint '{joint}': position {value} is not a finite number")]
-    NotFinite { joint: String, value: f64 },
+    NotFinite {
+        /// The joint.
+        joint: String,
+        /// The value given.
+        value: f64,
+    },
+    /// The joint is fixed: it takes no position.
     #[error("joint '{0}' is fixed: it takes no position")]
     Fixed(String),
 }

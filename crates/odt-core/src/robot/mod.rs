@@ -37,6 +37,7 @@ pub struct RobotConfig {
     pub urdf: Option<PathBuf>,
     /// The XML robot description with the cylinders; `None` derives them from the URDF.
     pub description: Option<PathBuf>,
+    /// Where `package://` mesh URIs of the URDF resolve to.
     pub packages: PackageMap,
     /// Added to the radius and both ends of cylinders derived from meshes, m.
     pub mesh_padding: f64,
@@ -49,9 +50,13 @@ pub struct RobotConfig {
 /// A robot ready to be placed: its tree, its cylinders bound to links, and where its root stands.
 #[derive(Clone, Debug)]
 pub struct RobotModel {
+    /// The robot's maker, from the description (empty when the cylinders are derived).
     pub brand: String,
+    /// The robot's model, from the description (the URDF's robot name when derived).
     pub model: String,
+    /// The name of the fixed frame of the cell, the frame of every output.
     pub world_frame: String,
+    /// The robot's root link in the world frame.
     pub world_from_root: Isometry3<f64>,
     tree: KinematicTree,
     cylinders: Vec<Cylinder>,
@@ -62,7 +67,9 @@ pub struct RobotModel {
 /// the pose depends on is unknown.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Placement {
+    /// Per link, in [`KinematicTree::links`] order: its frame in the world frame.
     pub world_from_link: Vec<Option<Isometry3<f64>>>,
+    /// Per cylinder, in [`RobotModel::cylinders`] order: its frame in the world frame.
     pub world_from_cylinder: Vec<Option<Isometry3<f64>>>,
 }
 
@@ -126,6 +133,7 @@ impl RobotModel {
         })
     }
 
+    /// The kinematic tree from the URDF.
     pub fn tree(&self) -> &KinematicTree {
         &self.tree
     }

@@ -25,6 +25,7 @@ impl PackageMap {
         }
     }
 
+    /// Every package name with its directory, in name order.
     pub fn iter(&self) -> impl Iterator<Item = (&String, &PathBuf)> {
         self.packages.iter()
     }

@@ -10,25 +10,42 @@ use super::RobotModel;
 /// A trajectory file that cannot be used; names the file, and the line and column where it can.
 #[derive(Debug, Error)]
 pub enum TrajectoryError {
+    /// The file cannot be read.
     #[error("{path}: cannot read: {error}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// Why it cannot be read.
         error: std::io::Error,
     },
+    /// A line is wrong: a header without `time`, with a column twice or with one that is not an
+    /// independent joint of the robot; a sample with the wrong count of values, a value that is
+    /// not a finite number, or a time before the previous sample's.
     #[error("{path}: line {line}: {message}")]
     Line {
+        /// The file.
         path: PathBuf,
+        /// The line, counted from 1.
         line: usize,
+        /// What is wrong.
         message: String,
     },
+    /// The header lacks a column for some independent joints of the robot.
     #[error("{path}: no column for joint(s) {joints} of the robot (the header is: {header})")]
     MissingJoints {
+        /// The file.
         path: PathBuf,
+        /// The joints without a column, comma-separated.
         joints: String,
+        /// The header line as read.
         header: String,
     },
+    /// The file holds no sample: nothing but blank and comment lines, or a header alone.
     #[error("{path}: no samples after the header")]
-    Empty { path: PathBuf },
+    Empty {
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 /// Joint positions over time: samples in non-decreasing time order, every independent joint of

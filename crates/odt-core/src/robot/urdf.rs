@@ -10,20 +10,28 @@ use super::RobotError;
 /// A primitive collision shape, in the URDF's terms (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PrimitiveShape {
+    /// A box centered on the geometry frame's origin, its edges along the frame's axes.
     Box {
+        /// Edge lengths along x, y and z, m.
         size: Vector3<f64>,
     },
     /// Axis along the local z.
     Cylinder {
+        /// Radius, m.
         radius: f64,
+        /// Full length along z, m.
         length: f64,
     },
     /// A cylinder of `length` along z with half-spheres on both ends.
     Capsule {
+        /// Radius of the cylinder and of the half-spheres, m.
         radius: f64,
+        /// Length of the cylindrical part, without the half-spheres, m.
         length: f64,
     },
+    /// A sphere centered on the geometry frame's origin.
     Sphere {
+        /// Radius, m.
         radius: f64,
     },
 }
@@ -31,10 +39,13 @@ pub enum PrimitiveShape {
 /// A collision shape of a link.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CollisionGeometry {
+    /// A box, cylinder, capsule or sphere.
     Primitive(PrimitiveShape),
     /// A mesh file by URI, scaled per axis (a negative scale mirrors).
     Mesh {
+        /// The `filename` attribute: `package://`, `file://` or a path relative to the URDF.
         uri: String,
+        /// Factors along x, y and z of the geometry frame; 1 when the URDF gives none.
         scale: Vector3<f64>,
     },
 }
@@ -42,19 +53,26 @@ pub enum CollisionGeometry {
 /// One `<collision>` element of a link.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CollisionElement {
+    /// The link the element belongs to.
     pub link: String,
+    /// The element's `name` attribute, if it has one.
     pub name: Option<String>,
     /// The geometry frame in the link frame (the `<origin>`).
     pub link_from_geometry: Isometry3<f64>,
+    /// The shape, in the geometry frame.
     pub geometry: CollisionGeometry,
 }
 
 /// What ODT takes from a URDF file.
 #[derive(Clone, Debug)]
 pub struct UrdfRobot {
+    /// The file it was read from; names it in errors and anchors relative mesh paths.
     pub path: PathBuf,
+    /// The `<robot>` element's `name`.
     pub name: String,
+    /// The links and joints, checked to form a tree.
     pub tree: KinematicTree,
+    /// Every `<collision>` element, in link order, then element order within a link.
     pub collisions: Vec<CollisionElement>,
 }
 

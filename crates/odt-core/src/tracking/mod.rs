@@ -3,8 +3,6 @@
 //! ([`MapUpdater`]). The node and the replay both drive this one layer, each with its own clock
 //! ([`Now`]), so they cannot disagree.
 
-#![deny(missing_docs)]
-
 mod clouds;
 mod joints;
 mod timed;
