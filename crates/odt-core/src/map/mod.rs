@@ -272,7 +272,6 @@ impl OccupancyMap {
         &self.model
     }
 
-    /// Whether sensor rays leave static cells alone (the default) or may clear them.
     /// The centers of the occupied leaves (a pruned leaf: one center), world frame.
     pub fn occupied_centers(&self) -> Vec<Point3<f64>> {
         let mut centers = Vec::new();
