@@ -273,7 +273,7 @@ fn threshold(
     p: &mut ParamReader,
     param: &Param<schema::Double>,
     entry: Option<(&str, f64)>,
-    max_distance: f64,
+    margin: f64,
     ceiling: Option<(&str, f64)>,
 ) -> Result<(String, f64), ConfigError> {
     let name = entry.map_or(param.name.to_string(), |(e, _)| param.name_for(e));
@@ -287,9 +287,9 @@ fn threshold(
         origin: origin.clone(),
         message,
     };
-    if value > max_distance {
+    if value > margin {
         return Err(refused(format!(
-            "{value} m is beyond distance.max_distance ({max_distance} m): distances beyond the \
+            "{value} m is beyond distance.max_distance ({margin} m): distances beyond the \
              margin are not computed, so the threshold could not be checked"
         )));
     }
@@ -303,7 +303,7 @@ fn threshold(
 fn thresholds(
     p: &mut ParamReader,
     entry: Option<(&str, Thresholds)>,
-    max_distance: f64,
+    margin: f64,
 ) -> Result<Thresholds, ConfigError> {
     let (warning_param, stop_param) = match entry {
         None => (
@@ -320,26 +320,26 @@ fn thresholds(
         p,
         warning_param,
         inherited(Level::Warning),
-        max_distance,
+        margin,
         None,
     )?;
     let (_, stop) = threshold(
         p,
         stop_param,
         inherited(Level::Stop),
-        max_distance,
+        margin,
         Some((&warning_name, warning)),
     )?;
     Ok(Thresholds { warning, stop })
 }
 
-fn safety_config(p: &mut ParamReader, max_distance: f64) -> Result<SafetyConfig, ConfigError> {
-    let default = thresholds(p, None, max_distance)?;
+fn safety_config(p: &mut ParamReader, margin: f64) -> Result<SafetyConfig, ConfigError> {
+    let default = thresholds(p, None, margin)?;
     let names_origin = p.origin(schema::SAFETY_CYLINDERS.name);
     let names = p.read(&schema::SAFETY_CYLINDERS)?;
     let mut cylinders = Vec::with_capacity(names.len());
     for name in names {
-        let own = thresholds(p, Some((&name, default)), max_distance)?;
+        let own = thresholds(p, Some((&name, default)), margin)?;
         cylinders.push((name, own));
     }
     Ok(SafetyConfig {
