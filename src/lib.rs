@@ -2,6 +2,8 @@
 //! the replay of recorded motions (`replay`) and the configuration (`config`), all driving the
 //! ROS-free core [`odt_core`], re-exported here under its module names.
 
+#![deny(missing_docs)]
+
 pub use odt_core::{distance, map, mesh, pcd, robot, tracking, whole_file};
 
 pub mod cli;

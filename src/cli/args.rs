@@ -22,6 +22,7 @@ pub struct ParamsArgs {
 }
 
 impl ParamsArgs {
+    /// The parameters for the node `odt` in the root namespace.
     pub fn parameters(&self) -> Result<Parameters> {
         self.parameters_of(NODE_NAME)
     }
@@ -38,6 +39,7 @@ impl ParamsArgs {
         Ok(parameters)
     }
 
+    /// The configuration these parameters give, validated.
     pub fn load(&self) -> Result<Config> {
         Ok(Config::from_parameters(self.parameters()?)?)
     }
@@ -46,6 +48,7 @@ impl ParamsArgs {
 /// The configuration: the params file, and flags that override it.
 #[derive(Args)]
 pub struct ConfigArgs {
+    /// The params file and `-p` overrides the flags below override in turn.
     #[command(flatten)]
     pub params: ParamsArgs,
     /// The URDF (overrides robot.urdf).
@@ -63,6 +66,8 @@ pub struct ConfigArgs {
 }
 
 impl ConfigArgs {
+    /// The configuration: the parameters with the flags' values set over them, validated;
+    /// `--package` entries added after.
     pub fn load(&self) -> Result<Config> {
         let mut parameters = self.params.parameters()?;
         let path_value = |p: &Path| ParamValue::String(p.to_string_lossy().into_owned());

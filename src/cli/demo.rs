@@ -39,10 +39,16 @@ const EMBEDDED: &[(&str, &str)] = &[
     ),
 ];
 
+/// How `odt demo` runs, beyond the params file.
 pub struct DemoRequest {
+    /// Plain lines instead of the live table (also when stdout is not a terminal).
     pub headless: bool,
+    /// Stop after this long, s; `None`: at SIGINT or SIGTERM.
     pub duration: Option<f64>,
+    /// Joint states played per second, in (0, 1000].
     pub rate: f64,
+    /// The CSV joint trajectory played in a loop; `None`: the shipped one (only without a
+    /// params file).
     pub trajectory: Option<PathBuf>,
 }
 
@@ -50,6 +56,8 @@ pub struct DemoRequest {
 const TABLE_PERIOD: Duration = Duration::from_millis(100);
 const LINE_PERIOD: Duration = Duration::from_millis(200);
 
+/// `odt demo`: the node and the player over DDS until the duration is over or a signal comes;
+/// without a params file on the shipped files, written to a temporary directory.
 pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
     if !(request.rate > 0.0 && request.rate <= 1000.0) {
         bail!(

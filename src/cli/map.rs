@@ -83,7 +83,9 @@ pub fn build(config: &Config, out: &Path) -> Result<()> {
 
 /// The map `odt map insert` starts from.
 pub enum Start {
+    /// An empty map, at `--resolution` or `map.resolution`.
     Empty,
+    /// A map file (`.bt` or `.ot`).
     File(PathBuf),
     /// The params file's map: `map.file` and the CAD models.
     Config,
@@ -91,14 +93,21 @@ pub enum Start {
 
 /// Where `odt map insert` starts from and what it inserts.
 pub struct InsertRequest<'a> {
+    /// The map it starts from.
     pub start: Start,
+    /// The points as hits only, without ray clearing.
     pub hits_only: bool,
     /// Joint values at which the robot is filtered out of the cloud.
     pub self_filter: Option<Vec<(String, f64)>>,
+    /// The resolution of a new, empty map, m; `None`: `map.resolution`.
     pub resolution: Option<f64>,
+    /// The PCD file of the cloud, its points in the map's frame.
     pub pcd: &'a Path,
+    /// The sensor's origin in the map's frame, m.
     pub origin: Point3<f32>,
+    /// Rays longer than this are cleared up to it and give no hit, m; `None`: unlimited.
     pub max_range: Option<f64>,
+    /// Where the map is written (`.bt` or `.ot`).
     pub out: &'a Path,
 }
 

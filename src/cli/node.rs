@@ -9,6 +9,8 @@ use crate::ros::{DdsSettings, NodeSettings};
 
 use super::args::ParamsArgs;
 
+/// `odt run`: the node with `params` and the arguments after `--ros-args`, until SIGINT or
+/// SIGTERM (a second one exits at once, status 130).
 pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
     let ros = RosArgs::parse(ros_args)?;
     let names = NodeNames::new(NODE_NAME, &ros)?;

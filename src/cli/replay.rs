@@ -19,14 +19,26 @@ use crate::whole_file;
 
 /// Where the motion comes from.
 pub enum Recording {
-    Bag { path: PathBuf, topic: String },
+    /// A rosbag2 recording in MCAP storage: its directory or one `.mcap` file.
+    Bag {
+        /// The directory (with `metadata.yaml`) or the `.mcap` file.
+        path: PathBuf,
+        /// The joint states' topic in it.
+        topic: String,
+    },
+    /// A CSV joint trajectory: a `time` column (s) and one column per joint (rad or m).
     Csv(PathBuf),
 }
 
+/// What `odt replay` reads and writes.
 pub struct ReplayRequest<'a> {
+    /// The motion.
     pub recording: Recording,
+    /// The distances: a `time` column (s) and one column per cylinder (m).
     pub out_csv: &'a Path,
+    /// The summary as JSON, if wanted.
     pub summary_json: Option<&'a Path>,
+    /// The plot as SVG (the path must end in `.svg`), if wanted.
     pub plot: Option<&'a Path>,
 }
 
@@ -63,6 +75,9 @@ fn write_whole(path: &Path, contents: &[u8]) -> Result<()> {
     whole_file::write(path, contents).with_context(|| format!("{}", path.display()))
 }
 
+/// `odt replay`: the recording through the node's logic; the CSV, summary and plot each written
+/// whole or not at all. An error when samples have no distance (nothing verified there), else
+/// [`ThresholdsViolated`] when a threshold is violated.
 pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
     // Checked before the work: a wrong name must not cost a long replay.
     if let Some(path) = request.plot {

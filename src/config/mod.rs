@@ -27,38 +27,72 @@ pub const NODE_NAME: &str = "odt";
 /// A configuration that cannot be used; names the file or the parameter.
 #[derive(Debug, Error)]
 pub enum ConfigError {
+    /// The params file cannot be read, is not YAML, or is not laid out as a ROS 2 params file
+    /// (no section for the node, a key that is not a string, ...).
     #[error("{path}: {message}")]
-    File { path: PathBuf, message: String },
+    File {
+        /// The params file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A parameter's value has the wrong type, or is no ROS 2 parameter value at all (null, a
+    /// mapping, an array of mixed types).
     #[error("parameter '{name}' ({origin}): {message}")]
     Type {
+        /// The parameter's dotted name.
         name: String,
+        /// Where it was set.
         origin: ParamOrigin,
+        /// The type expected and the value got, or why it is no parameter value.
         message: String,
     },
+    /// A parameter's value has the right type but is out of its range, or does not fit the other
+    /// parameters (a threshold beyond the margin, clamps out of order, a CAD model with no file).
     #[error("parameter '{name}' ({origin}): {message}")]
     Value {
+        /// The parameter's dotted name.
         name: String,
+        /// Where it was set.
         origin: ParamOrigin,
+        /// Why the value is refused.
         message: String,
     },
+    /// A parameter is set that ODT does not have (a typo, most likely), or an entry of a list
+    /// that the list does not name.
     #[error("unknown parameter '{name}' ({origin}){}", suggestion.as_ref().map(|s| format!("; did you mean '{s}'?")).unwrap_or_default())]
     Unknown {
+        /// The parameter's dotted name.
         name: String,
+        /// Where it was set.
         origin: ParamOrigin,
+        /// The nearest known name, if one is close.
         suggestion: Option<String>,
     },
+    /// A `NAME:=VALUE` of the command line has no `:=`, or a value that is no parameter value.
     #[error("'{assignment}': {message}")]
-    Assignment { assignment: String, message: String },
+    Assignment {
+        /// The assignment as given.
+        assignment: String,
+        /// What is wrong with it.
+        message: String,
+    },
 }
 
 /// Everything ODT is configured with.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
+    /// The robot: its URDF, its cylinders, its packages, the world frame and its pose in it.
     pub robot: RobotConfig,
+    /// The map: its resolution and occupancy model, the initial map file and the CAD models.
     pub map: MapConfig,
+    /// The distance query: the margin and the method.
     pub distance: DistanceQuery,
+    /// What the ROS 2 node does beyond the distances.
     pub node: NodeConfig,
+    /// Live depth clouds into the node's map.
     pub clouds: CloudConfig,
+    /// The separation thresholds a verified motion must keep.
     pub safety: SafetyConfig,
 }
 
@@ -75,7 +109,9 @@ pub struct Thresholds {
 /// Which threshold a distance is at or below.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Level {
+    /// At or below [`Thresholds::warning`].
     Warning,
+    /// At or below [`Thresholds::stop`]: a protective stop.
     Stop,
 }
 
@@ -83,6 +119,7 @@ impl Level {
     /// Every level, the milder first.
     pub const ALL: [Level; 2] = [Level::Warning, Level::Stop];
 
+    /// The level's name in reports and plots: `warning` or `stop`.
     pub fn name(self) -> &'static str {
         match self {
             Level::Warning => "warning",
@@ -117,6 +154,8 @@ impl Thresholds {
 /// The thresholds of every cylinder: one pair for all, and the cylinders that have their own.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SafetyConfig {
+    /// The thresholds of every cylinder without its own (`safety.warning_distance`,
+    /// `safety.stop_distance`).
     pub default: Thresholds,
     /// By cylinder name, in the order of `safety.cylinders.names`.
     pub cylinders: Vec<(String, Thresholds)>,
@@ -181,8 +220,10 @@ pub enum RequestReplyMapping {
 }
 
 impl RequestReplyMapping {
+    /// The values of `node.service_mapping`, in the order of the variants.
     pub const NAMES: [&'static str; 2] = ["fastrtps", "cyclonedds"];
 
+    /// The mapping called `name` (one of [`Self::NAMES`]); `None` for any other name.
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "fastrtps" => Some(Self::FastRtps),
@@ -195,6 +236,7 @@ impl RequestReplyMapping {
 /// What the ROS 2 node (`odt run`) does beyond the distances.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NodeConfig {
+    /// How the node's services are carried over DDS: the way of the rmw its clients use.
     pub service_mapping: RequestReplyMapping,
     /// No joint state for longer than this is a WARN on /diagnostics, s.
     pub joint_state_timeout: f64,

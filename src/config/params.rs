@@ -15,13 +15,21 @@ use super::ConfigError;
 /// A parameter value with the types ROS 2 parameters have.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ParamValue {
+    /// `PARAMETER_BOOL`.
     Bool(bool),
+    /// `PARAMETER_INTEGER`.
     Integer(i64),
+    /// `PARAMETER_DOUBLE`; YAML's `.inf`, `-.inf` and `.nan` included.
     Double(f64),
+    /// `PARAMETER_STRING`.
     String(String),
+    /// `PARAMETER_BOOL_ARRAY`.
     BoolArray(Vec<bool>),
+    /// `PARAMETER_INTEGER_ARRAY`.
     IntegerArray(Vec<i64>),
+    /// `PARAMETER_DOUBLE_ARRAY`; an array of numbers with any double in it is one.
     DoubleArray(Vec<f64>),
+    /// `PARAMETER_STRING_ARRAY`.
     StringArray(Vec<String>),
     /// `[]`: an array of any element type.
     EmptyArray,

@@ -18,53 +18,92 @@ use super::Event;
 /// A recording that cannot be read; names the file, and the topic and time where it can.
 #[derive(Debug, Error)]
 pub enum BagError {
+    /// A file of the recording (or its `metadata.yaml`) cannot be opened or read.
     #[error("{path}: cannot read: {error}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// Why.
         error: std::io::Error,
     },
+    /// The bag's `metadata.yaml` is not YAML, lists no files, or names a storage other than
+    /// MCAP.
     #[error("{path}: {message}")]
-    Metadata { path: PathBuf, message: String },
-    #[error("{path}: truncated or corrupt MCAP after {messages} messages: {message}")]
-    Mcap {
+    Metadata {
+        /// The `metadata.yaml`.
         path: PathBuf,
-        messages: u64,
+        /// What is wrong with it.
         message: String,
     },
+    /// An MCAP file ends early or holds a record that cannot be read.
+    #[error("{path}: truncated or corrupt MCAP after {messages} messages: {message}")]
+    Mcap {
+        /// The MCAP file.
+        path: PathBuf,
+        /// The messages read before, over all files.
+        messages: u64,
+        /// What the MCAP reader says.
+        message: String,
+    },
+    /// A topic read has another message type than the one ODT reads it as.
     #[error("{path}: topic {topic} has type {found}, not {expected}")]
     Type {
+        /// The MCAP file.
         path: PathBuf,
+        /// The topic.
         topic: String,
+        /// Its type in the recording (empty without a schema).
         found: String,
+        /// The type ODT reads it as.
         expected: &'static str,
     },
+    /// A topic read is recorded in an encoding other than CDR.
     #[error("{path}: topic {topic} is encoded as '{encoding}', not CDR")]
     Encoding {
+        /// The MCAP file.
         path: PathBuf,
+        /// The topic.
         topic: String,
+        /// Its message encoding.
         encoding: String,
     },
+    /// A message of a topic read is not a valid CDR encoding of its type.
     #[error(
         "{path}: topic {topic}: the message recorded at {time:.9} s cannot be decoded: {message}"
     )]
     Decode {
+        /// The MCAP file.
         path: PathBuf,
+        /// The topic.
         topic: String,
+        /// When the message was recorded, s.
         time: f64,
+        /// Why it cannot be decoded.
         message: String,
     },
+    /// The recording holds no joint state on the joint states' topic: nothing to verify.
     #[error("{path}: no message on {topic}; the recording has: {topics}")]
     NoMessages {
+        /// The bag.
         path: PathBuf,
+        /// The joint states' topic.
         topic: String,
+        /// The topics the recording has, with their types.
         topics: String,
     },
+    /// A message was recorded more than the reordering window (1 s) before one already handed
+    /// out: the time order cannot be restored.
     #[error("{path}: topic {topic}: a message recorded at {time:.9} s comes after one at {later:.9} s, more than {window} s out of time order")]
     OutOfOrder {
+        /// The bag.
         path: PathBuf,
+        /// The late message's topic.
         topic: String,
+        /// When the late message was recorded, s.
         time: f64,
+        /// When the message already handed out was recorded, s.
         later: f64,
+        /// The reordering window, s.
         window: f64,
     },
 }
@@ -72,6 +111,7 @@ pub enum BagError {
 /// The topics a replay reads.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BagTopics {
+    /// The robot's joint states (fully qualified).
     pub joint_states: String,
     /// Depth clouds; with any, `/tf` and `/tf_static` are read too.
     pub clouds: Vec<String>,

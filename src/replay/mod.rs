@@ -25,23 +25,35 @@ pub use report::{CylinderSummary, Report, Violation};
 /// One message of a recording, at the time it was recorded (ns).
 #[derive(Clone, Debug)]
 pub enum Event {
+    /// A joint state of the robot.
     Joints {
+        /// When it was recorded, ns.
         time_ns: i64,
+        /// The message.
         state: JointState,
     },
+    /// A depth cloud of one of the configured cloud topics.
     Cloud {
+        /// When it was recorded, ns.
         time_ns: i64,
+        /// The topic it came on (fully qualified).
         topic: String,
+        /// The message, decoded only when its turn comes.
         cloud: PointCloud2,
     },
+    /// Transforms of /tf or /tf_static.
     Transforms {
+        /// When they were recorded, ns.
         time_ns: i64,
+        /// The message.
         message: TFMessage,
+        /// From /tf_static: they hold at every time.
         is_static: bool,
     },
 }
 
 impl Event {
+    /// When the message was recorded, ns.
     pub fn time_ns(&self) -> i64 {
         match self {
             Event::Joints { time_ns, .. }
@@ -55,26 +67,39 @@ impl Event {
 /// recording's time where it has no stamp, or when the map changed under a robot standing still).
 #[derive(Clone, Debug)]
 pub struct Sample {
+    /// When, ns (see above).
     pub time_ns: i64,
+    /// The distances.
     pub distances: Distances,
 }
 
+/// Why a replay cannot go on.
 #[derive(Debug, Error)]
 pub enum ReplayError {
+    /// The robot or the map cannot be loaded.
     #[error(transparent)]
     Tracker(#[from] TrackerError),
+    /// A CSV trajectory cannot be read, or does not fit the robot.
     #[error(transparent)]
     Trajectory(#[from] TrajectoryError),
+    /// The recording cannot be read.
     #[error(transparent)]
     Bag(#[from] BagError),
+    /// A topic to read (the joint states' or a cloud topic) is not a valid ROS 2 name.
     #[error(transparent)]
     Name(#[from] NameError),
+    /// The configuration does not fit the robot: thresholds for a cylinder it does not have.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// A recorded joint state the node would drop (arrays of different lengths, a joint named
+    /// twice, NaN); one that names none of the robot's joints is only counted.
     #[error("{source_name}: the joint state recorded at {time:.9} s cannot be used: {message}")]
     JointState {
+        /// The recording.
         source_name: String,
+        /// When it was recorded, s.
         time: f64,
+        /// Why it cannot be used.
         message: String,
     },
 }
@@ -82,6 +107,7 @@ pub enum ReplayError {
 /// What became of the recording's clouds.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CloudCounts {
+    /// Inserted into the map.
     pub integrated: u64,
     /// Not inserted (no transform or joint state at their stamp, malformed, superseded).
     pub skipped: Remarks,
@@ -93,7 +119,9 @@ pub struct CloudCounts {
 /// thousands).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Remarks {
+    /// How many there were.
     pub count: u64,
+    /// The first ones (at most 20), in full.
     pub first: Vec<String>,
 }
 
@@ -115,12 +143,15 @@ pub struct Replayer {
     updater: MapUpdater<PointCloud2>,
     /// Where the messages come from, for errors.
     source_name: String,
+    /// What became of the clouds and transforms so far.
     pub clouds: CloudCounts,
     /// Joint states that name none of the robot's joints (another robot's on the same topic).
     pub joint_states_ignored: u64,
 }
 
 impl Replayer {
+    /// The tracking of `config`, its robot and map loaded; `source_name` names the recording in
+    /// errors. Fails as well when a cylinder with thresholds of its own is not the robot's.
     pub fn new(config: &Config, source_name: &str) -> Result<Self, ReplayError> {
         let (tracker, _) = config.tracker(Now::at(0))?;
         config
@@ -136,6 +167,7 @@ impl Replayer {
         })
     }
 
+    /// The robot tracked.
     pub fn robot(&self) -> &RobotModel {
         self.tracker.robot()
     }

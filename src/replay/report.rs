@@ -14,10 +14,13 @@ use super::Sample;
 /// Consecutive samples of one cylinder at or below a threshold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Violation {
+    /// The threshold violated.
     pub level: Level,
-    /// The first and the last sample of the span, ns.
+    /// The first sample of the span, ns.
     pub start_ns: i64,
+    /// The last sample of the span, ns.
     pub end_ns: i64,
+    /// The samples in the span.
     pub samples: u64,
     /// The smallest distance in the span, m.
     pub min_distance: f64,
@@ -26,14 +29,20 @@ pub struct Violation {
 /// One cylinder over the whole recording.
 #[derive(Clone, Debug)]
 pub struct CylinderSummary {
+    /// The cylinder's name, from the robot description.
     pub name: String,
+    /// The link it is fixed to.
     pub link: String,
+    /// Its warning and stop distances.
     pub thresholds: Thresholds,
     /// The sample with the smallest distance (the first of equal ones), and when.
     pub min: Option<(i64, CylinderDistance)>,
+    /// OUT_OF_RANGE: no occupied voxel within the margin.
     pub out_of_range_samples: u64,
     /// NO_POSE or NO_MAP: no distance, so nothing verified.
     pub samples_without_distance: u64,
+    /// The spans at or below a threshold, by start (the warning first of two that start
+    /// together).
     pub violations: Vec<Violation>,
     /// The spans still open, by level (in the order of `Level::ALL`).
     open: [Option<Violation>; Level::ALL.len()],
@@ -83,10 +92,15 @@ impl CylinderSummary {
 /// Everything a replay reports.
 #[derive(Clone, Debug)]
 pub struct Report {
+    /// Per cylinder, in the robot description's order.
     pub cylinders: Vec<CylinderSummary>,
+    /// The samples added.
     pub samples: u64,
+    /// The time of the first sample, ns; `None` before any.
     pub first_ns: Option<i64>,
+    /// The time of the last sample, ns; `None` before any.
     pub last_ns: Option<i64>,
+    /// The margin in force: distances beyond it are out of range, m.
     pub max_distance: f64,
     /// Every sample's time (ns) and distances in description order (+inf out of range, NaN
     /// without a distance), for the plot.
@@ -94,6 +108,8 @@ pub struct Report {
 }
 
 impl Report {
+    /// An empty report on the cylinders of `robot`, each with its thresholds from `safety`;
+    /// `max_distance` is the margin (m), for the summary.
     pub fn new(robot: &RobotModel, safety: &SafetyConfig, max_distance: f64) -> Self {
         Self {
             cylinders: robot
@@ -118,6 +134,7 @@ impl Report {
         }
     }
 
+    /// Takes one sample into every cylinder's summary and the series (samples in time order).
     pub fn add(&mut self, sample: &Sample) {
         self.samples += 1;
         self.first_ns.get_or_insert(sample.time_ns);
@@ -153,6 +170,7 @@ impl Report {
         }
     }
 
+    /// Some cylinder violated a threshold (once [`Self::finish`] has closed the open spans).
     pub fn violated(&self) -> bool {
         self.cylinders.iter().any(|c| !c.violations.is_empty())
     }

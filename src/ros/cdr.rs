@@ -12,18 +12,36 @@ use ros2_client::dds::rustdds::serialization::{
 
 use super::msg;
 
+/// Why a sample cannot be decoded or encoded.
 #[derive(Debug, Error)]
 pub enum CdrError {
+    /// The sample is shorter than the 4-byte encapsulation header; holds its length, bytes.
     #[error("{0} bytes is too short for a CDR encapsulation header")]
     TooShort(usize),
+    /// The encapsulation header names another representation than plain CDR; holds its first
+    /// two bytes.
     #[error("encapsulation {0:02x?} is not CDR (XCDR1) little or big endian")]
     Encapsulation([u8; 2]),
+    /// The body is not a valid encoding of the type (too short, a bad string, ...).
     #[error("cannot decode {type_name}: {message}")]
-    Decode { type_name: String, message: String },
+    Decode {
+        /// The ROS 2 name of the type decoded.
+        type_name: String,
+        /// What the deserializer says.
+        message: String,
+    },
+    /// Bytes are left after the message, more than CDR's final padding.
     #[error("{type_name}: {trailing} bytes after the message")]
-    Trailing { type_name: String, trailing: usize },
+    Trailing {
+        /// The ROS 2 name of the type decoded.
+        type_name: String,
+        /// The bytes left over.
+        trailing: usize,
+    },
+    /// The value cannot be serialized (as CDR, or as JSON in [`roundtrip`]).
     #[error("cannot encode: {0}")]
     Encode(String),
+    /// [`roundtrip`] was given a type that is not among [`TYPE_NAMES`].
     #[error("unknown type '{0}' (known: {known})", known = TYPE_NAMES.join(", "))]
     UnknownType(String),
 }

@@ -27,33 +27,65 @@ impl DepthCloud for PointCloud2 {
 /// Why a cloud cannot be read.
 #[derive(Debug, Error, PartialEq)]
 pub enum CloudError {
+    /// Width or height is 0.
     #[error("it has no points (width {width} x height {height})")]
-    Empty { width: u32, height: u32 },
+    Empty {
+        /// The cloud's width, points.
+        width: u32,
+        /// The cloud's height, rows.
+        height: u32,
+    },
+    /// More points than `clouds.max_points`.
     #[error("it has {points} points, more than the {limit} allowed (clouds.max_points)")]
-    TooLarge { points: u64, limit: u64 },
+    TooLarge {
+        /// Width times height.
+        points: u64,
+        /// `clouds.max_points`.
+        limit: u64,
+    },
+    /// No field of this name (`x`, `y` or `z`).
     #[error("it has no field '{0}'")]
     MissingField(&'static str),
+    /// A coordinate field is neither float32 nor float64.
     #[error(
         "field '{name}' has datatype {datatype}: x, y and z must be float32 (7) or float64 (8)"
     )]
-    UnsupportedType { name: String, datatype: u8 },
+    UnsupportedType {
+        /// The field.
+        name: String,
+        /// Its `PointField` datatype.
+        datatype: u8,
+    },
+    /// A coordinate field reaches beyond the end of a point.
     #[error("field '{name}' (bytes {offset}..{end}) does not fit in point_step {point_step}")]
     FieldOutsidePoint {
+        /// The field.
         name: String,
+        /// Where it starts in a point, bytes.
         offset: u32,
+        /// Where it ends, bytes.
         end: u64,
+        /// The length of a point, bytes.
         point_step: u32,
     },
+    /// A row is shorter than its points.
     #[error("row_step {row_step} is less than width {width} x point_step {point_step}")]
     RowTooShort {
+        /// The length of a row, bytes.
         row_step: u32,
+        /// Points per row.
         width: u32,
+        /// The length of a point, bytes.
         point_step: u32,
     },
+    /// The data is shorter than its rows.
     #[error("data has {bytes} bytes, less than row_step {row_step} x height {height}")]
     DataTooShort {
+        /// The length of the data, bytes.
         bytes: usize,
+        /// The length of a row, bytes.
         row_step: u32,
+        /// Rows.
         height: u32,
     },
 }

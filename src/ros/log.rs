@@ -63,6 +63,7 @@ impl Logger {
         })
     }
 
+    /// Logs `text`, if `level` is at or above the logger's.
     pub fn log(&mut self, level: LogLevel, text: &str) {
         if level >= self.level {
             (self.sink)(level, text);

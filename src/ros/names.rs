@@ -8,14 +8,19 @@ use thiserror::Error;
 /// A `--ros-args` section that cannot be used; names the argument.
 #[derive(Debug, Error, PartialEq)]
 pub enum RosArgsError {
+    /// A flag that takes a value is the last argument; holds the flag.
     #[error("--ros-args: '{0}' needs a value")]
     MissingValue(String),
+    /// An argument that is not a ROS 2 argument; holds it.
     #[error("--ros-args: '{0}' is not a ROS argument (known: -r/--remap, -p/--param, --params-file, --log-level, --enable-/--disable-rosout-logs, --enable-/--disable-stdout-logs, --enable-/--disable-external-lib-logs, -e/--enclave)")]
     Unknown(String),
+    /// A `-r` rule without `:=`, or with an empty side; holds the rule.
     #[error("--ros-args: remapping rule '{0}' is not FROM:=TO")]
     BadRemap(String),
+    /// A `-p` value without `:=`; holds it.
     #[error("--ros-args: parameter '{0}' is not NAME:=VALUE")]
     BadParam(String),
+    /// A `--log-level` that names no severity; holds it.
     #[error("--ros-args: log level '{0}' is not one of debug, info, warn, error, fatal")]
     BadLogLevel(String),
 }
@@ -23,10 +28,14 @@ pub enum RosArgsError {
 /// A name that is not a valid ROS 2 name.
 #[derive(Debug, Error, PartialEq)]
 pub enum NameError {
+    /// The name breaks a rule of ROS 2 names (empty, a bad character, too long, ...).
     #[error("'{name}' is not a valid ROS 2 {kind}: {reason}")]
     Invalid {
+        /// The name as given.
         name: String,
+        /// What it names: `node name`, `namespace`, or `topic or service name`.
         kind: &'static str,
+        /// The rule it breaks.
         reason: &'static str,
     },
 }
@@ -34,10 +43,15 @@ pub enum NameError {
 /// Severity of a log line, as ROS 2 orders them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum LogLevel {
+    /// Detail for finding a fault.
     Debug,
+    /// What the node does, in the normal course.
     Info,
+    /// Something is off, but the node goes on.
     Warn,
+    /// Something failed; the node goes on without it.
     Error,
+    /// The node cannot go on.
     Fatal,
 }
 
@@ -53,6 +67,7 @@ impl LogLevel {
         }
     }
 
+    /// The level as log lines write it: `DEBUG`, `INFO`, `WARN`, `ERROR`, `FATAL`.
     pub fn name(self) -> &'static str {
         match self {
             LogLevel::Debug => "DEBUG",
@@ -69,7 +84,10 @@ impl LogLevel {
 pub struct RemapRule {
     /// The rule applies only to the node of this name, when given.
     pub node: Option<String>,
+    /// The name to replace, as written (without a `rostopic://` or `rosservice://` scheme), or
+    /// `__node`, `__name`, `__ns`.
     pub from: String,
+    /// What replaces it, as written.
     pub to: String,
 }
 
@@ -82,8 +100,11 @@ pub struct RosArgs {
     pub params_files: Vec<PathBuf>,
     /// `-p [NODE:]NAME:=VALUE`, in order: (node, `NAME:=VALUE`).
     pub params: Vec<(Option<String>, String)>,
+    /// `--log-level`: lines below it are not logged (default INFO).
     pub log_level: LogLevel,
+    /// Log lines go to /rosout (default; `--disable-rosout-logs` turns it off).
     pub rosout_logs: bool,
+    /// Log lines go to the console (default; `--disable-stdout-logs` turns it off).
     pub stdout_logs: bool,
 }
 
@@ -221,6 +242,7 @@ const MAX_NAME_LENGTH: usize = 255;
 pub struct NodeNames {
     /// Absolute: `/` or `/a/b`.
     pub namespace: String,
+    /// The node's name, a single token.
     pub node: String,
     /// Expanded rules that apply to this node, in order: (from, to), both fully qualified.
     remaps: Vec<(String, String)>,

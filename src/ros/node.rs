@@ -31,22 +31,38 @@ use super::sensing::{Command, Endpoints, MapUpdate, Sensing};
 /// How the node is started: its names, its DDS domain and its logging.
 #[derive(Clone, Debug)]
 pub struct NodeSettings {
+    /// The node's namespace, name and remapping rules.
     pub names: NodeNames,
+    /// The DDS domain, and whether only the loopback network is used.
     pub dds: DdsSettings,
+    /// Log lines below this are not logged.
     pub log_level: LogLevel,
+    /// Log lines go to /rosout.
     pub rosout_logs: bool,
+    /// Log lines go to the console (stderr).
     pub stdout_logs: bool,
 }
 
 /// Why the node could not start, or had to stop.
 #[derive(Debug, Error)]
 pub enum NodeError {
+    /// A ROS 2 environment variable (`ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY`,
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE`) has a value that cannot be used.
     #[error("environment variable {variable}: {message}")]
-    Environment { variable: String, message: String },
+    Environment {
+        /// The variable.
+        variable: String,
+        /// Why its value cannot be used.
+        message: String,
+    },
+    /// DDS could not set up the node, a topic, a service or the sensing thread, or stopped
+    /// carrying messages; says which.
     #[error("DDS: {0}")]
     Dds(String),
+    /// The node's name or namespace, or a topic or service name, is not a valid ROS 2 name.
     #[error(transparent)]
     Name(#[from] NameError),
+    /// The robot or the map cannot be loaded.
     #[error(transparent)]
     Tracker(#[from] TrackerError),
 }
@@ -68,8 +84,11 @@ pub struct JointSample {
 /// Where the node's messages go: the publishers live, a recorder in tests. An error is the
 /// publisher's refusal, as text.
 pub trait Outputs {
+    /// Publishes on `distances` (in the node's namespace).
     fn distances(&mut self, message: DistanceArray) -> Result<(), String>;
+    /// Publishes on `distance_markers` (in the node's namespace).
     fn markers(&mut self, message: MarkerArray) -> Result<(), String>;
+    /// Publishes on `/diagnostics`.
     fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String>;
 }
 
@@ -145,10 +164,12 @@ impl<O: Outputs> Node<O> {
         }
     }
 
+    /// The tracking the node drives.
     pub fn tracker(&self) -> &Tracker {
         &self.tracker
     }
 
+    /// Logs `text` at `level` (if at or above the node's log level).
     pub fn log(&mut self, level: LogLevel, text: &str) {
         self.log.log(level, text);
     }

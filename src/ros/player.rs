@@ -17,6 +17,7 @@ use super::NodeError;
 /// How the trajectory is played.
 #[derive(Clone, Copy, Debug)]
 pub struct PlayerSettings {
+    /// The DDS domain and networks of the player's own node.
     pub dds: DdsSettings,
     /// Joint states per second.
     pub rate: f64,
@@ -26,6 +27,7 @@ pub struct PlayerSettings {
 
 /// A distance array from the node, and what it answers.
 pub struct Answer<'a> {
+    /// The distance array received.
     pub distances: &'a DistanceArray,
     /// The trajectory's time and the positions published with the distances' stamp; `None`
     /// when the stamp is not one of the recent joint states (another publisher's).
