@@ -11,7 +11,7 @@
       # URDF of the robot: kinematics (joints, origins, axes, limits, mimics) and, when no description is given, the
       # collision geometry the cylinders are derived from. Needed by everything that uses the robot. Default "".
       urdf: robots/kr210/kr210.urdf
-      # XML robot description with the cylinders (brand, model, root_frame, one <cylinder> per part); empty: derive
+      # XML robot description with the cylinders (brand, model, root_frame, one `<cylinder>` per part); empty: derive
       # one conservative cylinder per URDF collision element instead. Default "".
       description: robots/kr210/kr210.xml
       # Package map for package://NAME/... mesh URIs, entries "NAME=DIR": package://NAME/x is DIR/x (the command line

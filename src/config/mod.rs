@@ -358,13 +358,8 @@ fn thresholds(
         ),
     };
     let inherited = |level| entry.map(|(name, t): (&str, Thresholds)| (name, t.distance(level)));
-    let (warning_name, warning) = threshold(
-        p,
-        warning_param,
-        inherited(Level::Warning),
-        margin,
-        None,
-    )?;
+    let (warning_name, warning) =
+        threshold(p, warning_param, inherited(Level::Warning), margin, None)?;
     let (_, stop) = threshold(
         p,
         stop_param,

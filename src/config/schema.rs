@@ -652,7 +652,7 @@ schema! {
         "URDF of the robot: kinematics (joints, origins, axes, limits, mimics) and, when no description is given, \
          the collision geometry the cylinders are derived from. Needed by everything that uses the robot.";
     ROBOT_DESCRIPTION: File = "robot.description", None, File,
-        "XML robot description with the cylinders (brand, model, root_frame, one <cylinder> per part); \
+        "XML robot description with the cylinders (brand, model, root_frame, one `<cylinder>` per part); \
          empty: derive one conservative cylinder per URDF collision element instead.";
     ROBOT_PACKAGES: Strings = "robot.packages", None, Strings { entries: None },
         "Package map for package://NAME/... mesh URIs, entries \"NAME=DIR\": package://NAME/x is DIR/x \

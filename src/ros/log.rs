@@ -70,7 +70,7 @@ impl Logger {
         }
     }
 
-    /// Logs at most once per [`THROTTLE`] for each `key`.
+    /// Logs at most once per 5 s (`THROTTLE`) for each `key`.
     pub fn throttled(&mut self, key: &'static str, level: LogLevel, text: &str) {
         let now = Instant::now();
         match self.throttled.get_mut(key) {
