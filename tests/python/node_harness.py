@@ -70,6 +70,8 @@ class Client:
         self.joint_writer = w.writer(dds, w.topic_name(joint_states), w.JointState, reliable=reliable)
         self.distance_reader = w.reader(dds, w.topic_name(distances), w.DistanceArray, depth=1000)
         self.taken = []
+        self.sent = 0  # joint states written, every one (a question asked again counts again)
+        self._answered = False
         self._stamp = 0
 
     def wait_for_node(self, timeout=TIMEOUT):
@@ -83,6 +85,7 @@ class Client:
 
     def send(self, names, positions, stamp=None, velocity=(), effort=()):
         stamp = stamp or self.next_stamp()
+        self.sent += 1
         self.joint_writer.write(w.JointState(header=w.Header(stamp=stamp, frame_id="base_link"),
                                              name=list(names), position=list(positions),
                                              velocity=list(velocity), effort=list(effort)))
@@ -94,10 +97,31 @@ class Client:
         got = w.take_until(self.distance_reader,
                            lambda s: any(m.header.stamp == stamp for m in s), timeout)
         self.taken.extend(got)
+        self._answered = True
         return next(m for m in got if m.header.stamp == stamp)
 
-    def ask(self, names, positions, timeout=TIMEOUT):
-        return self.answer(self.send(names, positions), timeout)
+    def ask(self, names, positions, timeout=TIMEOUT, again_after=2.0):
+        """Sends a joint state and returns the node's answer to it. Until the node has answered this
+        client once, a question not answered within `again_after` s is sent again with a new stamp:
+        matching is not symmetric, the node's writer can match this client's reader after the reader
+        matched it, and a volatile writer does not resend what it wrote before. After a first answer a
+        missing one is a failure (`timeout`); `self.sent` counts every message sent."""
+        deadline = time.monotonic() + timeout
+        asked = []
+        while True:
+            asked.append(self.send(names, positions))
+            left = deadline - time.monotonic()
+            wait = left if self._answered else min(left, again_after)
+            try:
+                got = w.take_until(self.distance_reader,
+                                   lambda s: any(m.header.stamp in asked for m in s), max(wait, 0.0))
+            except TimeoutError:
+                if self._answered or time.monotonic() >= deadline:
+                    raise
+                continue
+            self.taken.extend(got)
+            self._answered = True
+            return next(m for m in got if m.header.stamp in asked)
 
     def ask_with(self, reader, stamp_of, names, positions, tries=10):
         """Asks until `reader` (another of the node's outputs, e.g. its markers) carries a sample whose

@@ -223,14 +223,17 @@ def test_bad_joint_states_are_dropped_and_counted_and_the_node_goes_on(nodes, dd
     answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in client.taken}
     assert not {(b.sec, b.nanosec) for b in bad_stamps} & answered
     # /diagnostics counts them (one report per second; wait for the one that has seen them all).
-    reports = w.take_until(diagnostics, lambda s: any(
-        diagnostics_values(d.status[0]).get("joint_states_dropped") == str(len(bad)) for d in s))
-    status = next(d.status[0] for d in reports
-                  if diagnostics_values(d.status[0]).get("joint_states_dropped") == str(len(bad)))
+    def seen_all(status):
+        values = diagnostics_values(status)
+        return values.get("joint_states_received") == str(client.sent) \
+            and values.get("joint_states_dropped") == str(len(bad))
+
+    reports = w.take_until(diagnostics, lambda s: any(seen_all(d.status[0]) for d in s))
+    status = next(d.status[0] for d in reports if seen_all(d.status[0]))
     values = diagnostics_values(status)
-    assert values["joint_states_received"] == str(len(bad) + 3)
-    # Published: the first, the last and the mixed one; nothing for the bad ones.
-    assert values["distances_published"] == "3"
+    # Published: one for each good message (the first, asked again if the node's writer had not yet
+    # matched, the last and the mixed one); nothing for the bad ones.
+    assert values["distances_published"] == str(client.sent - len(bad))
     assert values["joint_states_with_unknown_names"] == "1"
     assert status.level >= w.DiagnosticStatus.WARN and "dropped" in status.message
     text = node.output()
@@ -262,9 +265,13 @@ def test_an_undecodable_joint_state_is_dropped_and_counted(nodes, dds):
     broken.write(TruncatedJointState(header=w.Header(stamp=w.Time(sec=7, nanosec=7), frame_id="x")))
     message = client.ask(SHIPPED_JOINTS, [0.0] * 6)
     assert len(message.cylinders) == 7 and node.running()
-    reports = w.take_until(diagnostics, lambda s: any(
-        diagnostics_values(d.status[0])["joint_states_dropped"] == "1" for d in s))
-    assert any(diagnostics_values(d.status[0])["joint_states_received"] == "2" for d in reports)
+    # Counted: received, the broken one and every good one the client sent; dropped, the broken one.
+    def seen_all(status):
+        values = diagnostics_values(status)
+        return values["joint_states_received"] == str(client.sent + 1) \
+            and values["joint_states_dropped"] == "1"
+
+    assert w.take_until(diagnostics, lambda s: any(seen_all(d.status[0]) for d in s))
     assert "could not be read" in node.output()
 
 
@@ -346,27 +353,36 @@ def test_newest_joint_state_wins_when_they_come_faster_than_processed(nodes, dds
     diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
     client.wait_for_node()
     w.wait_matched(diagnostics)
+    # One question answered first: then the node's writer has matched this client's reader and no
+    # answer to the burst can be lost to discovery.
+    client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    warm_up = client.sent
+
+    def counters(predicate):
+        reports = w.take_until(diagnostics, lambda s: any(predicate(diagnostics_values(d.status[0])) for d in s))
+        return next(v for v in map(lambda d: diagnostics_values(d.status[0]), reports) if predicate(v))
+
+    before = counters(lambda v: int(v["joint_states_received"]) == warm_up
+                      and int(v["distances_published"]) + int(v["joint_states_skipped"]) == warm_up)
     sent = [client.send(SHIPPED_JOINTS, [0.001 * k] * 6) for k in range(60)]
     client.answer(sent[-1])
     client.drain()
     keys = [(s.sec, s.nanosec) for s in sent]
-    got = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in client.taken]
+    # (Stamps only grow: what is older than the burst answers the question before it.)
+    got = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in client.taken
+           if (m.header.stamp.sec, m.header.stamp.nanosec) >= keys[0]]
     # Answers are for sent messages, in the order sent, the last among them; not one per message.
     assert set(got) <= set(keys) and got == sorted(got) and len(set(got)) == len(got)
     assert got[-1] == keys[-1] and len(got) < len(sent)
 
-    def settled(status):
-        values = diagnostics_values(status)
-        return int(values["joint_states_received"]) + int(values["joint_states_lost"]) == len(sent)
-
-    reports = w.take_until(diagnostics, lambda s: any(settled(d.status[0]) for d in s))
-    values = diagnostics_values(next(d.status[0] for d in reports if settled(d.status[0])))
-    # Every message is answered, or counted: skipped (superseded by a newer one before its turn) or
-    # lost (a gap in the publisher's sequence numbers).
-    assert int(values["distances_published"]) == len(got)
-    assert int(values["distances_published"]) + int(values["joint_states_skipped"]) \
-        == int(values["joint_states_received"])
-    assert values["joint_states_dropped"] == "0"
+    after = counters(lambda v: int(v["joint_states_received"]) + int(v["joint_states_lost"]) == client.sent)
+    delta = {key: int(after[key]) - int(before[key])
+             for key in ["joint_states_received", "distances_published", "joint_states_skipped"]}
+    # Every message of the burst is answered, or counted: skipped (superseded by a newer one before its
+    # turn) or lost (a gap in the publisher's sequence numbers).
+    assert delta["distances_published"] == len(got)
+    assert delta["distances_published"] + delta["joint_states_skipped"] == delta["joint_states_received"]
+    assert after["joint_states_dropped"] == "0"
 
 
 def test_a_node_whose_dds_stops_says_so_and_exits(nodes, dds):
