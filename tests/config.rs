@@ -3,7 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use odt::config::{docs, Config, ConfigError, ParamOrigin, ParamValue, Parameters, NODE_NAME};
+use odt::config::{
+    docs, schema, Config, ConfigError, ParamOrigin, ParamValue, Parameters, NODE_NAME,
+};
 use odt::robot::RobotModel;
 
 fn load(text: &str, path: &Path) -> Result<Config, ConfigError> {
@@ -243,22 +245,24 @@ fn the_shipped_file_and_the_configuration_page_are_generated_from_the_schema() {
         docs::with_table(&page).as_ref() == Some(&page),
         "docs/configuration.md's table is not the schema's: {regenerate}"
     );
-    // Every parameter of the schema is in the shipped file, a template's for an entry of its list.
-    let schema = odt::config::schema::SCHEMA;
-    for param in schema {
-        let name = match param.name().split_once(".*.") {
-            None => param.name().to_string(),
-            Some((prefix, rest)) => {
-                let list = schema.iter().find(|p| p.entries() == Some(prefix)).unwrap();
-                let Some(ParamValue::StringArray(entries)) = shipped.get(list.name()) else {
-                    panic!("{} lists no entry in config/params.yaml", list.name());
-                };
-                format!("{prefix}.{}.{rest}", entries[0])
-            }
-        };
+    // Every parameter of the schema is in the shipped file, a template's for each entry of its list,
+    // and every template has an entry there.
+    let entries = |list: &str| match shipped.get(list) {
+        Some(ParamValue::StringArray(names)) => names.clone(),
+        _ => Vec::new(),
+    };
+    let expanded = schema::expanded(entries);
+    for (name, _) in &expanded {
         assert!(
-            shipped.get(&name).is_some(),
+            shipped.get(name).is_some(),
             "{name} is not in config/params.yaml"
+        );
+    }
+    for param in schema::SCHEMA {
+        assert!(
+            expanded.iter().any(|(_, p)| p.name() == param.name()),
+            "{} has no entry in config/params.yaml",
+            param.name()
         );
     }
 }

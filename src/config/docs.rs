@@ -3,7 +3,7 @@
 //! `odt-dev docs` writes both; a test checks that they are current.
 
 use super::params::{ParamValue, Parameters};
-use super::schema::{double_yaml, yaml_string, Described, Unit, GROUPS, SCHEMA};
+use super::schema::{double_yaml, expanded, yaml_string, Described, Unit, GROUPS, SCHEMA};
 
 /// The line before the generated table in `docs/configuration.md`.
 pub const TABLE_START: &str =
@@ -111,42 +111,17 @@ fn value_yaml(value: &ParamValue) -> String {
     }
 }
 
-/// Every parameter of the file in order, templates expanded for the entries `values` lists.
-fn expanded(values: &Parameters) -> Vec<(String, &'static dyn Described)> {
-    let mut out = Vec::new();
-    for (i, param) in SCHEMA.iter().enumerate() {
-        if param.name().contains('*') {
-            continue;
-        }
-        out.push((param.name().to_string(), *param));
-        let Some(prefix) = param.entries() else {
-            continue;
-        };
-        let names = match values.get(param.name()) {
-            Some(ParamValue::StringArray(names)) => names.clone(),
-            _ => Vec::new(),
-        };
-        let templates: Vec<&'static dyn Described> = SCHEMA[i + 1..]
-            .iter()
-            .copied()
-            .filter(|t| t.name().starts_with(&format!("{prefix}.*.")))
-            .collect();
-        for name in names {
-            for template in &templates {
-                out.push((template.name().replacen('*', &name, 1), *template));
-            }
-        }
-    }
-    out
-}
-
 /// The params file: every parameter with its comment from the schema, at its value in `values`
 /// (the default where it has none).
 pub fn params_file(values: &Parameters) -> String {
     let mut out = comment(HEADER, 0);
     out.push_str("/**:\n  ros__parameters:\n");
     let mut open: Vec<String> = Vec::new();
-    for (name, param) in expanded(values) {
+    let entries = |list: &str| match values.get(list) {
+        Some(ParamValue::StringArray(names)) => names.clone(),
+        _ => Vec::new(),
+    };
+    for (name, param) in expanded(entries) {
         let keys: Vec<&str> = name.split('.').collect();
         let (leaf, parents) = keys.split_last().unwrap_or((&"", &[]));
         let common = open

@@ -9,7 +9,7 @@ use yaml_rust2::parser::{Event, MarkedEventReceiver, Parser};
 use yaml_rust2::scanner::Marker;
 use yaml_rust2::{Yaml, YamlLoader};
 
-use super::schema::{Kind, Param, Refusal, SCHEMA};
+use super::schema::{expanded, Kind, Param, Refusal};
 use super::ConfigError;
 
 /// A parameter value with the types ROS 2 parameters have.
@@ -439,20 +439,20 @@ fn to_param(value: &Yaml) -> Result<ParamValue, String> {
 /// never taken is an unknown parameter.
 pub struct ParamReader {
     values: BTreeMap<String, (ParamValue, ParamOrigin)>,
-    /// The entries of every list of named entries read: (template prefix, names).
+    /// The entries of every list of named entries read: (the list's name, the entries).
     entries: Vec<(&'static str, Vec<String>)>,
 }
 
 impl ParamReader {
     /// The value of `param`: as set, checked against the schema, or its default.
     pub fn read<K: Kind>(&mut self, param: &Param<K>) -> Result<K::Value, ConfigError> {
-        if let Some(prefix) = param.kind.entries() {
+        if param.kind.entries().is_some() {
             // The entries' names, for the names of their template parameters.
             let names = match self.values.get(param.name) {
                 Some((ParamValue::StringArray(names), _)) => names.clone(),
                 _ => Vec::new(),
             };
-            self.entries.push((prefix, names));
+            self.entries.push((param.name, names));
         }
         self.take(param, param.name.to_string(), None)
     }
@@ -516,17 +516,11 @@ impl ParamReader {
         let Some((name, (_, origin))) = self.values.into_iter().next() else {
             return Ok(());
         };
-        let mut known = Vec::new();
-        for param in SCHEMA {
-            match param.name().split_once(".*.") {
-                None => known.push(param.name().to_string()),
-                Some((prefix, rest)) => {
-                    for (_, names) in self.entries.iter().filter(|(p, _)| *p == prefix) {
-                        known.extend(names.iter().map(|n| format!("{prefix}.{n}.{rest}")));
-                    }
-                }
-            }
-        }
+        let entries = |list: &str| {
+            let lists = self.entries.iter().filter(|(name, _)| *name == list);
+            lists.flat_map(|(_, names)| names.clone()).collect()
+        };
+        let known: Vec<String> = expanded(entries).into_iter().map(|(n, _)| n).collect();
         Err(ConfigError::Unknown {
             suggestion: closest(&name, &known),
             name,

@@ -776,6 +776,30 @@ schema! {
         inherits "safety.stop_distance", "The cylinder's stop distance.";
 }
 
+/// Every parameter's name in the schema's order, a list of named entries followed by its
+/// templates filled in for each of its entries (`entries` gives them, by the list's name).
+pub fn expanded(entries: impl Fn(&str) -> Vec<String>) -> Vec<(String, &'static dyn Described)> {
+    let mut out = Vec::new();
+    for &param in SCHEMA.iter().filter(|p| !p.name().contains('*')) {
+        out.push((param.name().to_string(), param));
+        let Some(prefix) = param.entries() else {
+            continue;
+        };
+        let template = format!("{prefix}.*.");
+        let templates: Vec<&'static dyn Described> = SCHEMA
+            .iter()
+            .copied()
+            .filter(|t| t.name().starts_with(&template))
+            .collect();
+        for entry in entries(param.name()) {
+            for &t in &templates {
+                out.push((t.name().replacen('*', &entry, 1), t));
+            }
+        }
+    }
+    out
+}
+
 /// The groups of parameters, by dotted prefix, with what they are; the params file and the
 /// documentation open each group with it.
 pub const GROUPS: &[(&str, &str)] = &[
