@@ -268,14 +268,10 @@ impl Config {
         let urdf = p.read(&schema::ROBOT_URDF)?;
         let description = p.read(&schema::ROBOT_DESCRIPTION)?;
         let mut packages = PackageMap::default();
-        let origin = p.origin(schema::ROBOT_PACKAGES.name);
         for entry in p.read(&schema::ROBOT_PACKAGES)? {
-            let (name, dir) =
-                PackageMap::parse_entry(&entry).map_err(|message| ConfigError::Value {
-                    name: schema::ROBOT_PACKAGES.name.into(),
-                    origin: origin.clone(),
-                    message,
-                })?;
+            let (name, dir) = PackageMap::parse_entry(&entry)
+                .map_err(|message| p.refuse(schema::ROBOT_PACKAGES.name, message))?;
+            let origin = p.origin(schema::ROBOT_PACKAGES.name);
             packages.insert(name, resolve_path(&dir.to_string_lossy(), &origin));
         }
         let mesh_padding = p.read(&schema::ROBOT_MESH_PADDING)?;
@@ -319,24 +315,21 @@ fn threshold(
     ceiling: Option<(&str, f64)>,
 ) -> Result<(String, f64), ConfigError> {
     let name = entry.map_or(param.name.to_string(), |(e, _)| param.name_for(e));
-    let origin = p.origin(&name);
     let value = match entry {
         None => p.read(param)?,
         Some((e, default)) => p.read_entry_or(param, e, default)?,
     };
-    let refused = |message: String| ConfigError::Value {
-        name: name.clone(),
-        origin: origin.clone(),
-        message,
-    };
     if value > margin {
-        return Err(refused(format!(
-            "{value} m is beyond distance.max_distance ({margin} m): distances beyond the \
+        return Err(p.refuse(
+            &name,
+            format!(
+                "{value} m is beyond distance.max_distance ({margin} m): distances beyond the \
              margin are not computed, so the threshold could not be checked"
-        )));
+            ),
+        ));
     }
     if let Some((ceiling, limit)) = ceiling.filter(|(_, limit)| value > *limit) {
-        return Err(refused(format!("{value} m is above {ceiling} ({limit} m)")));
+        return Err(p.refuse(&name, format!("{value} m is above {ceiling} ({limit} m)")));
     }
     Ok((name, value))
 }
@@ -372,8 +365,8 @@ fn thresholds(
 
 fn safety_config(p: &mut ParamReader, margin: f64) -> Result<SafetyConfig, ConfigError> {
     let default = thresholds(p, None, margin)?;
-    let names_origin = p.origin(schema::SAFETY_CYLINDERS.name);
     let names = p.read(&schema::SAFETY_CYLINDERS)?;
+    let names_origin = p.origin(schema::SAFETY_CYLINDERS.name);
     let mut cylinders = Vec::with_capacity(names.len());
     for name in names {
         let own = thresholds(p, Some((&name, default)), margin)?;
@@ -389,7 +382,6 @@ fn safety_config(p: &mut ParamReader, margin: f64) -> Result<SafetyConfig, Confi
 fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
     let topics = p.read(&schema::CLOUDS_TOPICS)?;
     let max_range = p.read(&schema::CLOUDS_MAX_RANGE)?;
-    let crop_origin = p.origin(schema::CLOUDS_CROP_BOX.name);
     let crop = p
         .read(&schema::CLOUDS_CROP_BOX)?
         .map(|[x0, y0, z0, x1, y1, z1]| Aabb {
@@ -397,15 +389,14 @@ fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
             max: Point3::new(x1, y1, z1),
         });
     if let Some(crop) = crop.filter(|c| (0..3).any(|a| c.min[a] > c.max[a])) {
-        return Err(ConfigError::Value {
-            name: schema::CLOUDS_CROP_BOX.name.into(),
-            origin: crop_origin,
-            message: format!(
+        return Err(p.refuse(
+            schema::CLOUDS_CROP_BOX.name,
+            format!(
                 "min {:?} is above max {:?} on some axis",
                 crop.min.coords.as_slice(),
                 crop.max.coords.as_slice()
             ),
-        });
+        ));
     }
     Ok(CloudConfig {
         topics,
@@ -455,10 +446,6 @@ fn pose([x, y, z]: [f64; 3], [roll, pitch, yaw]: [f64; 3]) -> Isometry3<f64> {
 
 fn map_config(p: &mut ParamReader) -> Result<MapConfig, ConfigError> {
     let resolution = p.read(&schema::MAP_RESOLUTION)?;
-    let clamping_origins = [
-        p.origin(schema::MAP_CLAMPING_MIN.name),
-        p.origin(schema::MAP_CLAMPING_MAX.name),
-    ];
     let occupancy = OccupancyParams {
         prob_hit: p.read(&schema::MAP_PROB_HIT)?,
         prob_miss: p.read(&schema::MAP_PROB_MISS)?,
@@ -468,25 +455,19 @@ fn map_config(p: &mut ParamReader) -> Result<MapConfig, ConfigError> {
     };
     // The schema checks each probability; what is left is how they relate (the clamps' order).
     OccupancyModel::new(occupancy).map_err(|e| {
-        let [min_origin, max_origin] = clamping_origins;
-        let (name, origin) = match min_origin {
-            ParamOrigin::Default => (schema::MAP_CLAMPING_MAX.name, max_origin),
-            origin => (schema::MAP_CLAMPING_MIN.name, origin),
+        let name = match p.origin(schema::MAP_CLAMPING_MIN.name) {
+            ParamOrigin::Default => schema::MAP_CLAMPING_MAX.name,
+            _ => schema::MAP_CLAMPING_MIN.name,
         };
-        ConfigError::Value {
-            name: name.into(),
-            origin,
-            message: e.to_string(),
-        }
+        p.refuse(name, e.to_string())
     })?;
     let static_cad = p.read(&schema::MAP_STATIC_CAD)?;
     let self_filter_padding = p.read(&schema::MAP_SELF_FILTER_PADDING)?;
     let file = p.read(&schema::MAP_FILE)?;
-    let names_origin = p.origin(schema::CAD_MODELS.name);
     let names = p.read(&schema::CAD_MODELS)?;
     let mut cad_models = Vec::new();
     for name in names {
-        cad_models.push(cad_model(p, name, &names_origin)?);
+        cad_models.push(cad_model(p, name)?);
     }
     Ok(MapConfig {
         resolution,
@@ -498,33 +479,27 @@ fn map_config(p: &mut ParamReader) -> Result<MapConfig, ConfigError> {
     })
 }
 
-/// The CAD model `name`, listed in `map.cad.models` at `listed`.
-fn cad_model(
-    p: &mut ParamReader,
-    name: String,
-    listed: &ParamOrigin,
-) -> Result<CadModel, ConfigError> {
+/// The CAD model `name`, listed in `map.cad.models`.
+fn cad_model(p: &mut ParamReader, name: String) -> Result<CadModel, ConfigError> {
     let file = p
         .read_entry(&schema::CAD_FILE, &name)?
         .ok_or_else(|| ConfigError::Value {
             name: schema::CAD_FILE.name_for(&name),
-            origin: listed.clone(),
+            // Not set: the error is where the model was listed.
+            origin: p.origin(schema::CAD_MODELS.name),
             message: format!("CAD model '{name}' (listed in map.cad.models) needs a mesh file"),
         })?;
     let world_from_model = pose(
         p.read_entry(&schema::CAD_TRANSLATION, &name)?,
         p.read_entry(&schema::CAD_ROTATION, &name)?,
     );
-    let scale_origin = p.origin(&schema::CAD_SCALE.name_for(&name));
     let scale = p.read_entry(&schema::CAD_SCALE, &name)?;
     if scale.contains(&0.0) {
-        return Err(ConfigError::Value {
-            name: schema::CAD_SCALE.name_for(&name),
-            origin: scale_origin,
-            message: format!("scale must not be zero, got {scale:?}"),
-        });
+        return Err(p.refuse(
+            &schema::CAD_SCALE.name_for(&name),
+            format!("scale must not be zero, got {scale:?}"),
+        ));
     }
-    let mode_origin = p.origin(&schema::CAD_MODE.name_for(&name));
     let mode = p.read_entry(&schema::CAD_MODE, &name)?;
     let points = p.read_entry(&schema::CAD_SAMPLE_POINTS, &name)?;
     let density = p.read_entry(&schema::CAD_SAMPLE_DENSITY, &name)?;
@@ -540,13 +515,12 @@ fn cad_model(
             seed,
         },
         ("sample", _, _) => {
-            return Err(ConfigError::Value {
-                name: schema::CAD_MODE.name_for(&name),
-                origin: mode_origin,
-                message: "mode 'sample' needs exactly one of sample_points (approximate total) \
-                          or sample_density (points per m²) above zero"
+            return Err(p.refuse(
+                &schema::CAD_MODE.name_for(&name),
+                "mode 'sample' needs exactly one of sample_points (approximate total) or \
+                 sample_density (points per m²) above zero"
                     .into(),
-            })
+            ))
         }
         // The schema allows only the two modes.
         _ => CadMode::Voxelize,

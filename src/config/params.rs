@@ -251,6 +251,7 @@ impl Parameters {
         ParamReader {
             values: self.values,
             entries: Vec::new(),
+            taken: BTreeMap::new(),
         }
     }
 }
@@ -441,6 +442,8 @@ pub struct ParamReader {
     values: BTreeMap<String, (ParamValue, ParamOrigin)>,
     /// The entries of every list of named entries read: (the list's name, the entries).
     entries: Vec<(&'static str, Vec<String>)>,
+    /// Where each parameter taken was set, for the checks between parameters made later.
+    taken: BTreeMap<String, ParamOrigin>,
 }
 
 impl ParamReader {
@@ -486,6 +489,7 @@ impl ParamReader {
         let Some((value, origin)) = self.values.remove(&name) else {
             return Ok(default.unwrap_or_else(|| param.kind.default_value()));
         };
+        self.taken.insert(name.clone(), origin.clone());
         param
             .kind
             .convert(&value, &origin)
@@ -503,11 +507,22 @@ impl ParamReader {
             })
     }
 
-    /// Where a parameter not yet taken was set ([`ParamOrigin::Default`] when it was not).
+    /// Where a parameter was set, taken or not ([`ParamOrigin::Default`] when it was not).
     pub fn origin(&self, name: &str) -> ParamOrigin {
-        self.values
-            .get(name)
-            .map_or(ParamOrigin::Default, |(_, o)| o.clone())
+        let set = self.values.get(name).map(|(_, origin)| origin);
+        set.or_else(|| self.taken.get(name))
+            .cloned()
+            .unwrap_or(ParamOrigin::Default)
+    }
+
+    /// The error for a value of `name` that the schema accepts but a check between parameters
+    /// refuses, naming where it was set.
+    pub fn refuse(&self, name: &str, message: String) -> ConfigError {
+        ConfigError::Value {
+            name: name.to_string(),
+            origin: self.origin(name),
+            message,
+        }
     }
 
     /// Fails on any parameter nobody took, naming it and the nearest known name: the schema's
