@@ -3,7 +3,7 @@
 //! `odt-dev docs` writes both; a test checks that they are current.
 
 use super::params::{ParamValue, Parameters};
-use super::schema::{double_yaml, expanded, yaml_string, Described, Unit, GROUPS, SCHEMA};
+use super::schema::{expanded, value_yaml, Described, Unit, GROUPS, SCHEMA};
 
 /// The line before the generated table in `docs/configuration.md`.
 pub const TABLE_START: &str =
@@ -93,22 +93,6 @@ fn comment(text: &str, indent: usize) -> String {
         out.push_str(&format!("{:indent$}# {line}\n", ""));
     }
     out
-}
-
-/// A value as the params file writes it.
-fn value_yaml(value: &ParamValue) -> String {
-    let list = |items: Vec<String>| format!("[{}]", items.join(", "));
-    match value {
-        ParamValue::Bool(b) => b.to_string(),
-        ParamValue::Integer(i) => i.to_string(),
-        ParamValue::Double(d) => double_yaml(*d),
-        ParamValue::String(s) => yaml_string(s),
-        ParamValue::BoolArray(v) => list(v.iter().map(|b| b.to_string()).collect()),
-        ParamValue::IntegerArray(v) => list(v.iter().map(|i| i.to_string()).collect()),
-        ParamValue::DoubleArray(v) => list(v.iter().map(|&d| double_yaml(d)).collect()),
-        ParamValue::StringArray(v) => list(v.iter().map(|s| yaml_string(s)).collect()),
-        ParamValue::EmptyArray => "[]".into(),
-    }
 }
 
 /// The params file: every parameter with its comment from the schema, at its value in `values`

@@ -152,8 +152,8 @@ pub trait Kind {
     fn convert(&self, value: &ParamValue, origin: &ParamOrigin) -> Result<Self::Value, Refusal>;
     /// The ROS 2 type.
     fn ros_type(&self) -> RosType;
-    /// The default as the params file writes it (YAML).
-    fn default_yaml(&self) -> String;
+    /// The default as a parameter value (what an unset parameter reads as).
+    fn default_param(&self) -> ParamValue;
     /// The valid values in words (`> 0`, `one of a, b`, `6 values or []`), if restricted.
     fn constraint(&self) -> Option<String> {
         None
@@ -276,9 +276,20 @@ pub fn double_yaml(value: f64) -> String {
     format!("{value:?}")
 }
 
-fn doubles_yaml(values: &[f64]) -> String {
-    let items: Vec<String> = values.iter().map(|&v| double_yaml(v)).collect();
-    format!("[{}]", items.join(", "))
+/// A parameter value as the params file writes it.
+pub fn value_yaml(value: &ParamValue) -> String {
+    let list = |items: Vec<String>| format!("[{}]", items.join(", "));
+    match value {
+        ParamValue::Bool(b) => b.to_string(),
+        ParamValue::Integer(i) => i.to_string(),
+        ParamValue::Double(d) => double_yaml(*d),
+        ParamValue::String(s) => yaml_string(s),
+        ParamValue::BoolArray(v) => list(v.iter().map(|b| b.to_string()).collect()),
+        ParamValue::IntegerArray(v) => list(v.iter().map(|i| i.to_string()).collect()),
+        ParamValue::DoubleArray(v) => list(v.iter().map(|&d| double_yaml(d)).collect()),
+        ParamValue::StringArray(v) => list(v.iter().map(|s| yaml_string(s)).collect()),
+        ParamValue::EmptyArray => "[]".into(),
+    }
 }
 
 impl Kind for Bool {
@@ -295,8 +306,8 @@ impl Kind for Bool {
     fn ros_type(&self) -> RosType {
         RosType::Bool
     }
-    fn default_yaml(&self) -> String {
-        self.default.to_string()
+    fn default_param(&self) -> ParamValue {
+        ParamValue::Bool(self.default)
     }
 }
 
@@ -317,8 +328,8 @@ impl Kind for Integer {
     fn ros_type(&self) -> RosType {
         RosType::Integer
     }
-    fn default_yaml(&self) -> String {
-        self.default.to_string()
+    fn default_param(&self) -> ParamValue {
+        ParamValue::Integer(self.default)
     }
     fn constraint(&self) -> Option<String> {
         Some(format!(">= {}", self.min))
@@ -389,8 +400,8 @@ impl Kind for Double {
     fn ros_type(&self) -> RosType {
         RosType::Double
     }
-    fn default_yaml(&self) -> String {
-        double_yaml(self.default)
+    fn default_param(&self) -> ParamValue {
+        ParamValue::Double(self.default)
     }
     fn constraint(&self) -> Option<String> {
         self.range_words()
@@ -427,8 +438,8 @@ impl Kind for Text {
     fn ros_type(&self) -> RosType {
         RosType::String
     }
-    fn default_yaml(&self) -> String {
-        yaml_string(self.default)
+    fn default_param(&self) -> ParamValue {
+        ParamValue::String(self.default.to_string())
     }
     fn constraint(&self) -> Option<String> {
         match self.rule {
@@ -450,8 +461,8 @@ impl<const N: usize> Kind for Doubles<N> {
     fn ros_type(&self) -> RosType {
         RosType::DoubleArray
     }
-    fn default_yaml(&self) -> String {
-        doubles_yaml(&self.default)
+    fn default_param(&self) -> ParamValue {
+        ParamValue::DoubleArray(self.default.to_vec())
     }
     fn constraint(&self) -> Option<String> {
         Some(format!("{N} values"))
@@ -472,8 +483,8 @@ impl<const N: usize> Kind for OptionalDoubles<N> {
     fn ros_type(&self) -> RosType {
         RosType::DoubleArray
     }
-    fn default_yaml(&self) -> String {
-        "[]".into()
+    fn default_param(&self) -> ParamValue {
+        ParamValue::EmptyArray
     }
     fn constraint(&self) -> Option<String> {
         Some(format!("{N} values, or [] for none"))
@@ -495,8 +506,8 @@ impl Kind for Strings {
     fn ros_type(&self) -> RosType {
         RosType::StringArray
     }
-    fn default_yaml(&self) -> String {
-        "[]".into()
+    fn default_param(&self) -> ParamValue {
+        ParamValue::EmptyArray
     }
     fn entries(&self) -> Option<&'static str> {
         self.entries
@@ -518,8 +529,8 @@ impl Kind for File {
     fn ros_type(&self) -> RosType {
         RosType::String
     }
-    fn default_yaml(&self) -> String {
-        "\"\"".into()
+    fn default_param(&self) -> ParamValue {
+        ParamValue::String(String::new())
     }
 }
 
@@ -577,7 +588,7 @@ impl<K: Kind + Sync> Described for Param<K> {
         self.kind.ros_type()
     }
     fn default_yaml(&self) -> String {
-        self.kind.default_yaml()
+        value_yaml(&self.kind.default_param())
     }
     fn constraint(&self) -> Option<String> {
         self.kind.constraint()
