@@ -94,11 +94,14 @@ class Client:
     def answer(self, stamp, timeout=TIMEOUT):
         """The DistanceArray whose header carries `stamp`; every message taken on the way is kept in
         `self.taken`, in the order of arrival."""
+        return self._answer_to_any([stamp], timeout)
+
+    def _answer_to_any(self, stamps, timeout):
         got = w.take_until(self.distance_reader,
-                           lambda s: any(m.header.stamp == stamp for m in s), timeout)
+                           lambda s: any(m.header.stamp in stamps for m in s), timeout)
         self.taken.extend(got)
         self._answered = True
-        return next(m for m in got if m.header.stamp == stamp)
+        return next(m for m in got if m.header.stamp in stamps)
 
     def ask(self, names, positions, timeout=TIMEOUT, again_after=2.0):
         """Sends a joint state and returns the node's answer to it. Until the node has answered this
@@ -113,15 +116,10 @@ class Client:
             left = deadline - time.monotonic()
             wait = left if self._answered else min(left, again_after)
             try:
-                got = w.take_until(self.distance_reader,
-                                   lambda s: any(m.header.stamp in asked for m in s), max(wait, 0.0))
+                return self._answer_to_any(asked, max(wait, 0.0))
             except TimeoutError:
                 if self._answered or time.monotonic() >= deadline:
                     raise
-                continue
-            self.taken.extend(got)
-            self._answered = True
-            return next(m for m in got if m.header.stamp in asked)
 
     def ask_with(self, reader, stamp_of, names, positions, tries=10):
         """Asks until `reader` (another of the node's outputs, e.g. its markers) carries a sample whose
