@@ -86,7 +86,9 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         params_file: Some(params_file),
         params: params.params.clone(),
     };
-    let config = with_file.load()?;
+    let parameters = with_file.parameters()?;
+    let declared = crate::config::schema::declared(&parameters);
+    let config = Config::from_parameters(parameters)?;
     let robot = RobotModel::load(&config.robot)?;
     config
         .safety
@@ -112,6 +114,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         rosout_logs: true,
         // The node's log would tear the table apart.
         stdout_logs: !table,
+        parameters: declared,
     };
     let node_config = config.clone();
     let node_done = player_stop.clone();

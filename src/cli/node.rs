@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result};
 
+use crate::config::schema::declared;
 use crate::config::{Config, ParamOrigin, NODE_NAME};
 use crate::ros::names::{NodeNames, RosArgs};
 use crate::ros::{DdsSettings, NodeSettings};
@@ -26,6 +27,7 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
             parameters.set_from_assignment(assignment, ParamOrigin::RosArgs)?;
         }
     }
+    let declared = declared(&parameters);
     let config = Config::from_parameters(parameters)?;
     let dds = DdsSettings::from_environment(|name| std::env::var(name).ok())?;
 
@@ -47,6 +49,7 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
         log_level: ros.log_level,
         rosout_logs: ros.rosout_logs,
         stdout_logs: ros.stdout_logs,
+        parameters: declared,
     };
     crate::ros::run(&config, &settings, stopped)?;
     Ok(())

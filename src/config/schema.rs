@@ -6,7 +6,7 @@
 use std::ops::Bound;
 use std::path::PathBuf;
 
-use super::params::{resolve_path, ParamOrigin, ParamValue};
+use super::params::{resolve_path, ParamOrigin, ParamValue, Parameters};
 
 /// The unit of a parameter's value.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -562,6 +562,8 @@ pub trait Described: Sync {
     fn ros_type(&self) -> RosType;
     /// The default, as YAML.
     fn default_yaml(&self) -> String;
+    /// The default as a parameter value.
+    fn default_param(&self) -> ParamValue;
     /// The valid values in words, if restricted.
     fn constraint(&self) -> Option<String>;
     /// For a list of named entries, the prefix of their template parameters.
@@ -590,6 +592,9 @@ impl<K: Kind + Sync> Described for Param<K> {
     fn default_yaml(&self) -> String {
         value_yaml(&self.kind.default_param())
     }
+    fn default_param(&self) -> ParamValue {
+        self.kind.default_param()
+    }
     fn constraint(&self) -> Option<String> {
         self.kind.constraint()
     }
@@ -602,7 +607,7 @@ impl<K: Kind + Sync> Described for Param<K> {
     fn descriptor(&self, name: &str) -> Descriptor {
         let unit = match self.unit {
             Unit::None => String::new(),
-            unit => format!(" ({})", unit.symbol()),
+            unit => format!(" Unit: {}.", unit.symbol()),
         };
         Descriptor {
             name: name.to_string(),
@@ -811,6 +816,62 @@ pub fn expanded(entries: impl Fn(&str) -> Vec<String>) -> Vec<(String, &'static 
     out
 }
 
+/// A parameter as the node declares it to ROS 2 tools.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Declared {
+    /// Its value as set, or its default, of its declared type.
+    pub value: ParamValue,
+    /// Its descriptor (with its name).
+    pub descriptor: Descriptor,
+}
+
+/// Every parameter of the schema for a node configured with `parameters` (which the configuration
+/// accepted), in the schema's order: the values as set or by default, the templates filled in with
+/// the entries of the lists set.
+pub fn declared(parameters: &Parameters) -> Vec<Declared> {
+    let list = |name: &str| match parameters.get(name) {
+        Some(ParamValue::StringArray(entries)) => entries.clone(),
+        _ => Vec::new(),
+    };
+    let value_of = |name: &str, param: &dyn Described| {
+        let inherited = param.inherits().and_then(|from| {
+            let from_param = SCHEMA.iter().find(|p| p.name() == from)?;
+            Some(
+                parameters
+                    .get(from)
+                    .cloned()
+                    .unwrap_or(from_param.default_param()),
+            )
+        });
+        let value = parameters.get(name).cloned().or(inherited);
+        of_type(
+            value.unwrap_or_else(|| param.default_param()),
+            param.ros_type(),
+        )
+    };
+    expanded(list)
+        .into_iter()
+        .map(|(name, param)| Declared {
+            value: value_of(&name, param),
+            descriptor: param.descriptor(&name),
+        })
+        .collect()
+}
+
+/// `value` as a value of `ros_type`, where the schema accepts it for one: an integer for a double,
+/// integers for doubles, `[]` for any array.
+fn of_type(value: ParamValue, ros_type: RosType) -> ParamValue {
+    match (value, ros_type) {
+        (ParamValue::Integer(i), RosType::Double) => ParamValue::Double(i as f64),
+        (ParamValue::IntegerArray(v), RosType::DoubleArray) => {
+            ParamValue::DoubleArray(v.into_iter().map(|i| i as f64).collect())
+        }
+        (ParamValue::EmptyArray, RosType::DoubleArray) => ParamValue::DoubleArray(Vec::new()),
+        (ParamValue::EmptyArray, RosType::StringArray) => ParamValue::StringArray(Vec::new()),
+        (value, _) => value,
+    }
+}
+
 /// The groups of parameters, by dotted prefix, with what they are; the params file and the
 /// documentation open each group with it.
 pub const GROUPS: &[(&str, &str)] = &[
@@ -943,7 +1004,7 @@ mod tests {
         );
         assert_eq!(d.range, None);
         let d = MAP_RESOLUTION.descriptor(MAP_RESOLUTION.name);
-        assert!(d.description.ends_with("(m)"), "{}", d.description);
+        assert!(d.description.ends_with(". Unit: m."), "{}", d.description);
     }
 
     #[test]

@@ -91,6 +91,10 @@ pub const TYPE_NAMES: &[&str] = &[
     "diagnostic_msgs/msg/DiagnosticArray",
     "sensor_msgs/msg/PointCloud2",
     "tf2_msgs/msg/TFMessage",
+    "rcl_interfaces/msg/ParameterValue",
+    "rcl_interfaces/msg/ParameterDescriptor",
+    "rcl_interfaces/msg/SetParametersResult",
+    "rcl_interfaces/msg/ParameterEvent",
     "odt_msgs/srv/SaveMap_Request",
     "odt_msgs/srv/SaveMap_Response",
     "std_srvs/srv/Empty_Request",
@@ -119,6 +123,18 @@ pub fn roundtrip(type_name: &str, bytes: &[u8]) -> Result<(serde_json::Value, Ve
         }
         "sensor_msgs/msg/PointCloud2" => roundtrip_as::<msg::PointCloud2>(bytes, type_name),
         "tf2_msgs/msg/TFMessage" => roundtrip_as::<msg::TFMessage>(bytes, type_name),
+        "rcl_interfaces/msg/ParameterValue" => {
+            roundtrip_as::<msg::ParameterValue>(bytes, type_name)
+        }
+        "rcl_interfaces/msg/ParameterDescriptor" => {
+            roundtrip_as::<msg::ParameterDescriptor>(bytes, type_name)
+        }
+        "rcl_interfaces/msg/SetParametersResult" => {
+            roundtrip_as::<msg::SetParametersResult>(bytes, type_name)
+        }
+        "rcl_interfaces/msg/ParameterEvent" => {
+            roundtrip_as::<msg::ParameterEvent>(bytes, type_name)
+        }
         "odt_msgs/srv/SaveMap_Request" => roundtrip_as::<msg::SaveMapRequest>(bytes, type_name),
         "odt_msgs/srv/SaveMap_Response" => roundtrip_as::<msg::SaveMapResponse>(bytes, type_name),
         "std_srvs/srv/Empty_Request" | "std_srvs/srv/Empty_Response" => {

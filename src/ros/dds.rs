@@ -5,7 +5,12 @@ use std::net::{IpAddr, Ipv4Addr};
 
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::{Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+use ros2_client::{
+    Context, MessageTypeName, Name, NodeName, NodeOptions, QosProfile, ServiceMapping,
+    ServiceTypeName,
+};
+
+use crate::config::RequestReplyMapping;
 
 use super::msg::RosMessage;
 use super::names::NodeNames;
@@ -95,7 +100,13 @@ pub(crate) fn new_node(
     let node_name = NodeName::new(&names.namespace, &names.node)
         .map_err(|e| NodeError::Dds(format!("node name '{}': {e}", names.fully_qualified())))?;
     context
-        .new_node(node_name, NodeOptions::new().enable_rosout(rosout))
+        .new_node(
+            node_name,
+            // The node serves its parameters itself (ros/parameters.rs).
+            NodeOptions::new()
+                .enable_rosout(rosout)
+                .start_parameter_services(false),
+        )
         .map_err(|e| NodeError::Dds(format!("node: {e}")))
 }
 
@@ -163,6 +174,37 @@ pub(crate) fn subscription<M: RosMessage + 'static>(
         .map_err(dds_error(name))?;
     node.create_subscription::<M>(&topic, Some(qos))
         .map_err(dds_error(name))
+}
+
+/// The service `name` of type `package/Name`, resolved for this node, in `mapping`.
+pub(crate) fn server<Req, Resp>(
+    node: &mut ros2_client::dds::Node,
+    names: &NodeNames,
+    mapping: ServiceMapping,
+    name: &str,
+    package: &str,
+    type_name: &str,
+) -> Result<ros2_client::dds::Server<Req, Resp>, NodeError>
+where
+    Req: ros2_client::Message + Clone + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    node.create_server::<Req, Resp>(
+        mapping,
+        &resolved(names, name)?,
+        &ServiceTypeName::new(package, type_name),
+        reliable(10),
+        reliable(10),
+    )
+    .map_err(|e| NodeError::Dds(format!("service {name}: {e}")))
+}
+
+/// ros2-client's request/reply mapping for the one the configuration names.
+pub(crate) fn service_mapping(mapping: RequestReplyMapping) -> ServiceMapping {
+    match mapping {
+        RequestReplyMapping::FastRtps => ServiceMapping::Enhanced,
+        RequestReplyMapping::CycloneDds => ServiceMapping::Cyclone,
+    }
 }
 
 /// RustDDS's threads: its discovery and its participant's event loop.

@@ -12,6 +12,7 @@ mod log;
 pub mod msg;
 pub mod names;
 mod node;
+pub mod parameters;
 pub mod player;
 mod save;
 mod sensing;

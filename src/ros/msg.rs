@@ -407,6 +407,192 @@ pub struct Empty {
 }
 service_half!(Empty);
 
+/// `rcl_interfaces/msg/ParameterValue`: the value of the type `type` is the one that counts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterValue {
+    /// `rcl_interfaces/msg/ParameterType`: 0 not set, 1 bool, 2 integer, 3 double, 4 string,
+    /// 5 byte array, 6 bool array, 7 integer array, 8 double array, 9 string array.
+    pub r#type: u8,
+    /// For type 1.
+    pub bool_value: bool,
+    /// For type 2.
+    pub integer_value: i64,
+    /// For type 3.
+    pub double_value: f64,
+    /// For type 4.
+    pub string_value: String,
+    /// For type 5.
+    pub byte_array_value: Vec<u8>,
+    /// For type 6.
+    pub bool_array_value: Vec<bool>,
+    /// For type 7.
+    pub integer_array_value: Vec<i64>,
+    /// For type 8.
+    pub double_array_value: Vec<f64>,
+    /// For type 9.
+    pub string_array_value: Vec<String>,
+}
+ros_message!(ParameterValue, "rcl_interfaces", "ParameterValue");
+
+/// `rcl_interfaces/msg/Parameter`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Parameter {
+    /// The dotted name.
+    pub name: String,
+    /// Its value.
+    pub value: ParameterValue,
+}
+ros_message!(Parameter, "rcl_interfaces", "Parameter");
+
+/// `rcl_interfaces/msg/FloatingPointRange`: `from_value` to `to_value`, both included.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FloatingPointRange {
+    /// The lowest valid value.
+    pub from_value: f64,
+    /// The highest valid value.
+    pub to_value: f64,
+    /// 0: any value in between.
+    pub step: f64,
+}
+ros_message!(FloatingPointRange, "rcl_interfaces", "FloatingPointRange");
+
+/// `rcl_interfaces/msg/IntegerRange`: `from_value` to `to_value`, both included.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct IntegerRange {
+    /// The lowest valid value.
+    pub from_value: i64,
+    /// The highest valid value.
+    pub to_value: i64,
+    /// 0: any value in between.
+    pub step: u64,
+}
+ros_message!(IntegerRange, "rcl_interfaces", "IntegerRange");
+
+/// `rcl_interfaces/msg/ParameterDescriptor`: what `ros2 param describe` shows.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterDescriptor {
+    /// The dotted name.
+    pub name: String,
+    /// As [`ParameterValue::type`].
+    pub r#type: u8,
+    /// What it does, with its unit.
+    pub description: String,
+    /// The valid values in words, where the ranges cannot say it.
+    pub additional_constraints: String,
+    /// Cannot be set while the node runs.
+    pub read_only: bool,
+    /// May change type when set.
+    pub dynamic_typing: bool,
+    /// At most one: the range of a double.
+    pub floating_point_range: Vec<FloatingPointRange>,
+    /// At most one: the range of an integer.
+    pub integer_range: Vec<IntegerRange>,
+}
+ros_message!(ParameterDescriptor, "rcl_interfaces", "ParameterDescriptor");
+
+/// `rcl_interfaces/msg/SetParametersResult`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SetParametersResult {
+    /// The parameter was set.
+    pub successful: bool,
+    /// Why not.
+    pub reason: String,
+}
+ros_message!(SetParametersResult, "rcl_interfaces", "SetParametersResult");
+
+/// `rcl_interfaces/msg/ParameterEvent`: parameters of a node declared, changed or deleted.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterEvent {
+    /// When.
+    pub stamp: Time,
+    /// The node's fully qualified name.
+    pub node: String,
+    /// Declared.
+    pub new_parameters: Vec<Parameter>,
+    /// Changed.
+    pub changed_parameters: Vec<Parameter>,
+    /// Deleted.
+    pub deleted_parameters: Vec<Parameter>,
+}
+ros_message!(ParameterEvent, "rcl_interfaces", "ParameterEvent");
+
+/// `rcl_interfaces/srv/ListParameters` request.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ListParametersRequest {
+    /// Only parameters under these dotted prefixes; none: all.
+    pub prefixes: Vec<String>,
+    /// Dots below a prefix a name may have, plus one; 0: any (`DEPTH_RECURSIVE`).
+    pub depth: u64,
+}
+service_half!(ListParametersRequest);
+
+/// `rcl_interfaces/srv/ListParameters` response (its `rcl_interfaces/msg/ListParametersResult`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ListParametersResponse {
+    /// The names.
+    pub names: Vec<String>,
+    /// The distinct prefixes of the names (each name without its last dotted part).
+    pub prefixes: Vec<String>,
+}
+service_half!(ListParametersResponse);
+
+/// The request of `rcl_interfaces/srv/GetParameters`, `GetParameterTypes` and
+/// `DescribeParameters`: parameter names.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterNames {
+    /// The names asked for.
+    pub names: Vec<String>,
+}
+service_half!(ParameterNames);
+
+/// `rcl_interfaces/srv/GetParameters` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GetParametersResponse {
+    /// One per name asked for, in order; type 0 for a name that is not a parameter.
+    pub values: Vec<ParameterValue>,
+}
+service_half!(GetParametersResponse);
+
+/// `rcl_interfaces/srv/GetParameterTypes` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct GetParameterTypesResponse {
+    /// One per name asked for, in order; 0 for a name that is not a parameter.
+    pub types: Vec<u8>,
+}
+service_half!(GetParameterTypesResponse);
+
+/// `rcl_interfaces/srv/DescribeParameters` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DescribeParametersResponse {
+    /// One per name asked for, in order; type 0 for a name that is not a parameter.
+    pub descriptors: Vec<ParameterDescriptor>,
+}
+service_half!(DescribeParametersResponse);
+
+/// The request of `rcl_interfaces/srv/SetParameters` and `SetParametersAtomically`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SetParametersRequest {
+    /// The parameters to set.
+    pub parameters: Vec<Parameter>,
+}
+service_half!(SetParametersRequest);
+
+/// `rcl_interfaces/srv/SetParameters` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SetParametersResponse {
+    /// One per parameter, in order.
+    pub results: Vec<SetParametersResult>,
+}
+service_half!(SetParametersResponse);
+
+/// `rcl_interfaces/srv/SetParametersAtomically` response.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SetParametersAtomicallyResponse {
+    /// For all of them at once.
+    pub result: SetParametersResult,
+}
+service_half!(SetParametersAtomicallyResponse);
+
 /// `sensor_msgs/msg/PointField`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PointField {

@@ -8,10 +8,11 @@ use std::time::Duration;
 use futures::stream::FuturesUnordered;
 use futures::{FutureExt, StreamExt};
 use ros2_client::qos::{Durability, Reliability};
-use ros2_client::{RmwRequestId, ServiceTypeName};
+use ros2_client::RmwRequestId;
 use thiserror::Error;
 
-use crate::config::{Config, RequestReplyMapping};
+use crate::config::schema::Declared;
+use crate::config::Config;
 use crate::map::OccupancyMap;
 use crate::tracking::{
     name_list, CloudStats, Distances, MapUpdater, SystemClock, Tracker, TrackerError,
@@ -25,6 +26,7 @@ use super::msg::{
     PointCloud2, SaveMapRequest, SaveMapResponse, TFMessage, Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
+use super::parameters::{events_publisher, ParameterServers, ParameterTable};
 use super::save::save;
 use super::sensing::{Command, Endpoints, MapUpdate, Sensing};
 
@@ -41,6 +43,8 @@ pub struct NodeSettings {
     pub rosout_logs: bool,
     /// Log lines go to the console (stderr).
     pub stdout_logs: bool,
+    /// The parameters, as its parameter services serve them.
+    pub parameters: Vec<Declared>,
 }
 
 /// Why the node could not start, or had to stop.
@@ -522,28 +526,31 @@ pub fn run(
         node.log(LogLevel::Warn, &format!("map: {warning}"));
     }
 
-    let mapping = match config.node.service_mapping {
-        RequestReplyMapping::FastRtps => ros2_client::dds::ServiceMapping::Enhanced,
-        RequestReplyMapping::CycloneDds => ros2_client::dds::ServiceMapping::Cyclone,
-    };
-    let save_map = ros_node
-        .create_server::<SaveMapRequest, SaveMapResponse>(
-            mapping,
-            &dds::resolved(names, "~/save_map")?,
-            &ServiceTypeName::new("odt_msgs", "SaveMap"),
-            reliable(10),
-            reliable(10),
-        )
-        .map_err(dds::dds_error("service ~/save_map"))?;
-    let clear_map = ros_node
-        .create_server::<Empty, Empty>(
-            mapping,
-            &dds::resolved(names, "~/clear_map")?,
-            &ServiceTypeName::new("std_srvs", "Empty"),
-            reliable(10),
-            reliable(10),
-        )
-        .map_err(dds::dds_error("service ~/clear_map"))?;
+    let mapping = dds::service_mapping(config.node.service_mapping);
+    let save_map = dds::server::<SaveMapRequest, SaveMapResponse>(
+        &mut ros_node,
+        names,
+        mapping,
+        "~/save_map",
+        "odt_msgs",
+        "SaveMap",
+    )?;
+    let clear_map = dds::server::<Empty, Empty>(
+        &mut ros_node,
+        names,
+        mapping,
+        "~/clear_map",
+        "std_srvs",
+        "Empty",
+    )?;
+    let parameters = ParameterTable::new(names.fully_qualified(), &settings.parameters);
+    let parameter_servers = ParameterServers::new(&mut ros_node, names, mapping)?;
+    let parameter_events = events_publisher(&mut ros_node, names)?;
+    let declaration = parameters.declaration(Time::now());
+    std::thread::Builder::new()
+        .name("odt parameters".into())
+        .spawn(move || smol::block_on(parameter_servers.serve(parameters)))
+        .map_err(|e| NodeError::Dds(format!("starting the parameter services: {e}")))?;
 
     let watch_dds = dds_threads() == dds::DDS_THREADS;
     dds::spin(&mut ros_node)?;
@@ -564,6 +571,12 @@ pub fn run(
         node.tracker().map().revision,
     );
     node.log(LogLevel::Info, &started);
+    if let Err(e) = parameter_events.publish(declaration) {
+        node.log(
+            LogLevel::Warn,
+            &format!("/parameter_events: could not publish: {e}"),
+        );
+    }
 
     let reply = |node: &mut Node<Publishers>, service: &str, sent: Result<(), String>| {
         if let Err(e) = sent {

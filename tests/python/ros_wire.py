@@ -363,6 +363,84 @@ class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::Pa
     node_entities_info_seq: t.sequence[NodeEntitiesInfo] = _new()
 
 
+# ---------------------------------------------------------------- parameters (rcl_interfaces)
+
+
+@dataclass
+@annotate.final
+class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    ROS_TYPE = "rcl_interfaces/msg/ParameterValue"
+    type: t.uint8 = 0
+    bool_value: bool = False
+    integer_value: t.int64 = 0
+    double_value: t.float64 = 0.0
+    string_value: str = ""
+    byte_array_value: t.sequence[t.byte] = _new()
+    bool_array_value: t.sequence[bool] = _new()
+    integer_array_value: t.sequence[t.int64] = _new()
+    double_array_value: t.sequence[t.float64] = _new()
+    string_array_value: t.sequence[str] = _new()
+
+
+@dataclass
+@annotate.final
+class Parameter(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
+    ROS_TYPE = "rcl_interfaces/msg/Parameter"
+    name: str = ""
+    value: ParameterValue = _new(ParameterValue)
+
+
+@dataclass
+@annotate.final
+class FloatingPointRange(IdlStruct, typename="rcl_interfaces::msg::dds_::FloatingPointRange_"):
+    ROS_TYPE = "rcl_interfaces/msg/FloatingPointRange"
+    from_value: t.float64 = 0.0
+    to_value: t.float64 = 0.0
+    step: t.float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class IntegerRange(IdlStruct, typename="rcl_interfaces::msg::dds_::IntegerRange_"):
+    ROS_TYPE = "rcl_interfaces/msg/IntegerRange"
+    from_value: t.int64 = 0
+    to_value: t.int64 = 0
+    step: t.uint64 = 0
+
+
+@dataclass
+@annotate.final
+class ParameterDescriptor(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterDescriptor_"):
+    ROS_TYPE = "rcl_interfaces/msg/ParameterDescriptor"
+    name: str = ""
+    type: t.uint8 = 0
+    description: str = ""
+    additional_constraints: str = ""
+    read_only: bool = False
+    dynamic_typing: bool = False
+    floating_point_range: t.sequence[FloatingPointRange, 1] = _new()
+    integer_range: t.sequence[IntegerRange, 1] = _new()
+
+
+@dataclass
+@annotate.final
+class SetParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
+    ROS_TYPE = "rcl_interfaces/msg/SetParametersResult"
+    successful: bool = False
+    reason: str = ""
+
+
+@dataclass
+@annotate.final
+class ParameterEvent(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterEvent_"):
+    ROS_TYPE = "rcl_interfaces/msg/ParameterEvent"
+    stamp: Time = _new(Time)
+    node: str = ""
+    new_parameters: t.sequence[Parameter] = _new()
+    changed_parameters: t.sequence[Parameter] = _new()
+    deleted_parameters: t.sequence[Parameter] = _new()
+
+
 # ---------------------------------------------------------------- services (rmw_cyclonedds encoding)
 
 
@@ -412,11 +490,37 @@ class Empty_Response(IdlStruct, typename="std_srvs::srv::dds_::Empty_Response_")
     structure_needs_at_least_one_member: t.uint8 = 0
 
 
+@dataclass
+@annotate.final
+class ListParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Request_"):
+    ROS_TYPE = "rcl_interfaces/srv/ListParameters_Request"
+    request_header: RequestHeader = _new(RequestHeader)
+    prefixes: t.sequence[str] = _new()
+    depth: t.uint64 = 0
+
+
+@dataclass
+@annotate.final
+class ListParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::ListParametersResult_"):
+    ROS_TYPE = "rcl_interfaces/msg/ListParametersResult"
+    names: t.sequence[str] = _new()
+    prefixes: t.sequence[str] = _new()
+
+
+@dataclass
+@annotate.final
+class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Response_"):
+    ROS_TYPE = "rcl_interfaces/srv/ListParameters_Response"
+    request_header: RequestHeader = _new(RequestHeader)
+    result: ListParametersResult = _new(ListParametersResult)
+
+
 MESSAGE_TYPES = [
     Time, Duration, Header, ColorRGBA, Point, Vector3, Quaternion, Pose, Transform, TransformStamped,
     JointState, CompressedImage, PointField, PointCloud2, TFMessage, UVCoordinate, MeshFile, Marker,
     MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray, CylinderDistance, DistanceArray, Log, Gid,
-    NodeEntitiesInfo, ParticipantEntitiesInfo,
+    NodeEntitiesInfo, ParticipantEntitiesInfo, ParameterValue, Parameter, FloatingPointRange, IntegerRange,
+    ParameterDescriptor, SetParametersResult, ParameterEvent, ListParametersResult,
 ]
 SERVICE_TYPES = {  # ROS service type -> (request, response)
     "odt_msgs/srv/SaveMap": (SaveMap_Request, SaveMap_Response),

@@ -39,6 +39,8 @@ def random_value(rng, annotation, depth=0):
         n = rng.choice([0, 0, 1, 2, 3] if depth < 2 else [0, 1, 2])
         if kind.subtype in (w.t.uint8, w.t.byte):
             n = rng.choice([0, 1, 7, 64])
+        if kind.max_length is not None:
+            n = min(n, kind.max_length)
         return [random_value(rng, kind.subtype, depth) for _ in range(n)]
     if isinstance(kind, w.t.array):
         if kind.subtype in (w.t.uint8, w.t.byte):
@@ -70,6 +72,8 @@ def same(a, b):
             fa = [n for n in fa if n != "request_header"]
             fb = [n for n in fb if n != "request_header"]
         return fa == fb and all(same(getattr(a, n), getattr(b, n)) for n in fa)
+    # rosbags reads `byte` (an octet in ROS 2) as int8: the same bytes.
+    a, b = (x.view("uint8") if getattr(x, "dtype", None) == "int8" else x for x in (a, b))
     if hasattr(a, "tolist"):
         a = a.tolist()
     if hasattr(b, "tolist"):
