@@ -2,8 +2,8 @@
 # (`--params-file FILE`; flags and `-p NAME:=VALUE` override it). An unknown or mistyped parameter is an error.
 # Relative paths are relative to this file's directory. Units: metres, radians, seconds. `/**` applies the section to
 # the node whatever it is called and wherever (`--ros-args -r __node:=NAME -r __ns:=/NS`); as rcl matches sections,
-# `odt:` would apply to /odt only and `/robot1/odt:` to /robot1/odt only. Generated from src/config/schema.rs by
-# `odt-dev docs`: change the comments there, the values here.
+# `odt:` would apply to /odt only and `/robot1/odt:` to /robot1/odt only. Generated from
+# crates/odt/src/config/schema.rs by `odt-dev docs`: change the comments there, the values here.
 /**:
   ros__parameters:
     # The robot: its kinematics and the cylinders that cover it.

@@ -2,13 +2,16 @@
 
     ros2 launch launch_scripts/odt.launch.py [params_file:=F] [namespace:=/NS] [odt:=BINARY] [log_level:=LEVEL]
 
-starts `ODT run --ros-args --params-file F [-r __ns:=/NS] --log-level LEVEL` as a process (ODT is not a ROS
-package: it needs no ROS installation and is started as a plain executable, output on the screen).
+or, built with colcon (the package `odt`), `ros2 launch odt odt.launch.py [ARGUMENTS]`: starts
+`ODT run --ros-args --params-file F [-r __ns:=/NS] --log-level LEVEL` as a process (a plain executable: it needs
+no ROS libraries; output on the screen).
 
 Arguments:
-  params_file  the parameters file; default: config/params.yaml of the repository this file lives in
+  params_file  the parameters file; default: config/params.yaml beside this file's directory (the repository's,
+               or the installed package's share/odt/config/params.yaml)
   namespace    the node's namespace ("" or "/": the root namespace; "cell1" is taken as "/cell1")
-  odt          the odt binary; default: the repository's target/release/odt when it exists, else `odt` on PATH
+  odt          the odt binary; default: installed, the package's PREFIX/lib/odt/odt; in the repository, its
+               target/release/odt when it exists, else `odt` on PATH
   log_level    debug, info, warn, error or fatal; default info
 
 Only the standard `launch` API is used (no launch_ros): the arguments are resolved in an OpaqueFunction,
@@ -20,13 +23,18 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 
-# The repository: this file is launch_scripts/odt.launch.py in it.
+# The directory above this file's: the repository (launch_scripts/odt.launch.py), or, installed by colcon, the
+# package's share directory (PREFIX/share/odt/launch/odt.launch.py). Both hold config/.
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LOG_LEVELS = ("debug", "info", "warn", "error", "fatal")
 
 
 def default_odt():
-    """The repository's release build when it exists, else `odt` (found on PATH when started)."""
+    """Installed (REPO is PREFIX/share/odt): the package's PREFIX/lib/odt/odt. In the repository: its release
+    build when it exists, else `odt` (found on PATH when started)."""
+    share = os.path.dirname(REPO)
+    if os.path.basename(share) == "share":
+        return os.path.join(os.path.dirname(share), "lib", "odt", "odt")
     built = os.path.join(REPO, "target", "release", "odt")
     if os.path.isfile(built) and os.access(built, os.X_OK):
         return built
@@ -68,7 +76,8 @@ def generate_launch_description():
             description="namespace of the node ('' or '/': the root namespace)"),
         DeclareLaunchArgument(
             "odt", default_value=default_odt(),
-            description="the odt binary (default: the repository's target/release/odt if built, else odt on PATH)"),
+            description="the odt binary (default: installed, PREFIX/lib/odt/odt; in the repository, its "
+                        "target/release/odt if built, else odt on PATH)"),
         DeclareLaunchArgument(
             "log_level", default_value="info",
             description="log level: " + ", ".join(LOG_LEVELS)),

@@ -273,13 +273,12 @@ impl Tracker {
         self.last_cloud_to_distance = Some(now.seconds_since(arrived_ns));
     }
 
-    /// Forgets every cell (static ones too): NO_MAP until the map gets data again.
-    pub fn clear_map(&mut self, now: Now) -> Result<(), MapError> {
+    /// Forgets every cell (static ones too): NO_MAP until the map gets data again. A map change
+    /// like any other: the distances at the last joint state, if any.
+    pub fn clear_map(&mut self, now: Now) -> Result<Option<Distances>, MapError> {
         let mut map = OccupancyMap::new(self.map_config.resolution, self.map_config.occupancy)?;
         map.set_protect_static(self.map_config.static_cad);
-        let revision = self.map.revision + 1;
-        self.map = MapSnapshot::new(Arc::new(map), revision, now);
-        Ok(())
+        Ok(self.map_changed(Arc::new(map), now).1)
     }
 
     /// Takes the positions of one joint state, all or nothing, into the last known positions.

@@ -1,6 +1,8 @@
 //! The params file: the shipped one is valid and loads the shipped robot; bad files and parameters are errors
 //! that name the file and the parameter.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use odt::config::{
@@ -22,7 +24,7 @@ fn error(text: &str) -> String {
 
 #[test]
 fn shipped_params_file_loads_the_shipped_robot() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
+    let path = common::repo().join("config/params.yaml");
     let mut parameters = Parameters::default();
     parameters.read_file(&path, NODE_NAME).unwrap();
     let config = Config::from_parameters(parameters).unwrap();
@@ -230,7 +232,7 @@ fn a_map_only_configuration_loads_and_the_robot_then_asks_for_its_urdf() {
 
 #[test]
 fn the_shipped_file_and_the_configuration_page_are_generated_from_the_schema() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let root = common::repo();
     let shipped_path = root.join("config/params.yaml");
     let mut shipped = Parameters::default();
     shipped.read_file(&shipped_path, NODE_NAME).unwrap();

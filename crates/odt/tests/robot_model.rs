@@ -1,6 +1,8 @@
 //! The robot model on hand-made inputs: closed-form kinematics, unknown joints, limits, mimics, and every
 //! bad input the robot side must reject with a message naming the file, element and field.
 
+mod common;
+
 use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
 
@@ -675,7 +677,7 @@ fn the_self_filter_drops_points_on_the_grown_cylinders_and_keeps_the_rest() {
 
 /// The shipped robot of `config/params.yaml`.
 fn shipped_robot() -> RobotModel {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
+    let path = common::repo().join("config/params.yaml");
     let mut parameters = odt::config::Parameters::default();
     parameters.read_file(&path, odt::config::NODE_NAME).unwrap();
     RobotModel::load(

@@ -708,7 +708,7 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
     use odt::robot::RobotModel;
     use serde_json::Value;
 
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::repo();
     let params = root.join("config/params.yaml");
     let joints = [
         ("joint_1", 0.1),
@@ -967,7 +967,7 @@ fn bench_reports_both_methods_on_a_scenario() {
 
 #[test]
 fn bad_distance_parameters_are_named() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::repo();
     for (assignment, expected) in [
         (
             "distance.method:=nearest",
@@ -1091,7 +1091,7 @@ fn the_shipped_flange_touching_a_corner_has_one_common_witness() {
     use odt::config::{Config, Parameters, NODE_NAME};
     use odt::robot::RobotModel;
 
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::repo();
     let mut parameters = Parameters::default();
     parameters
         .read_file(&root.join("config/params.yaml"), NODE_NAME)

@@ -3,7 +3,7 @@
 //! thresholds, and the safety parameters' checks. The distances themselves are checked against
 //! the Python reference in tests/python/test_replay.py.
 
-use std::path::PathBuf;
+mod common;
 
 use odt::config::{Config, ParamOrigin, Parameters, Thresholds};
 use odt::distance::Status;
@@ -13,7 +13,7 @@ use odt::ros::msg::{Header, JointState, Time};
 use odt::tracking::Distances;
 
 fn shipped_parameters() -> Parameters {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
+    let path = common::repo().join("config/params.yaml");
     let mut parameters = Parameters::default();
     parameters.read_file(&path, odt::config::NODE_NAME).unwrap();
     parameters

@@ -7,7 +7,7 @@ use super::schema::{expanded, value_yaml, Described, Unit, GROUPS, SCHEMA};
 
 /// The line before the generated table in `docs/configuration.md`.
 pub const TABLE_START: &str =
-    "<!-- The table is generated from src/config/schema.rs by `odt-dev docs`; do not edit it. -->";
+    "<!-- The table is generated from crates/odt/src/config/schema.rs by `odt-dev docs`; do not edit it. -->";
 /// The line after it.
 pub const TABLE_END: &str = "<!-- End of the generated table. -->";
 
@@ -19,7 +19,7 @@ subcommand (`--params-file FILE`; flags and `-p NAME:=VALUE` override it). An un
 is an error. Relative paths are relative to this file's directory. Units: metres, radians, seconds. `/**` \
 applies the section to the node whatever it is called and wherever (`--ros-args -r __node:=NAME -r \
 __ns:=/NS`); as rcl matches sections, `odt:` would apply to /odt only and `/robot1/odt:` to /robot1/odt \
-only. Generated from src/config/schema.rs by `odt-dev docs`: change the comments there, the values here.";
+only. Generated from crates/odt/src/config/schema.rs by `odt-dev docs`: change the comments there, the values here.";
 
 /// A parameter's name as the documentation writes it: a template's `*` as `NAME`.
 fn documented_name(param: &dyn Described) -> String {

@@ -287,12 +287,15 @@ impl<O: Outputs> Node<O> {
         }
         let now = self.clock.now();
         match self.tracker.clear_map(now) {
-            Ok(()) => {
+            Ok(answer) => {
                 let text = format!(
                     "~/clear_map: map cleared, revision {}: NO_MAP until it has data again",
                     self.tracker.map().revision
                 );
                 self.log.log(LogLevel::Info, &text);
+                if let (Some(distances), Some(since)) = (answer, self.last_since) {
+                    self.publish(&distances, since);
+                }
             }
             Err(e) => self.log.log(LogLevel::Error, &format!("~/clear_map: {e}")),
         }
@@ -716,7 +719,8 @@ mod tests {
     }
 
     fn shipped_node(outputs: Recorder) -> (Node<Recorder>, Arc<Mutex<Vec<String>>>) {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/params.yaml");
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/params.yaml");
         let mut parameters = Parameters::default();
         parameters
             .read_file(&path, crate::config::NODE_NAME)
@@ -838,7 +842,18 @@ mod tests {
                 .map(|kv| kv.value.clone())
         };
         assert_eq!(value("joint_states_received").as_deref(), Some("1"));
-        assert_eq!(value("distances_published").as_deref(), Some("1"));
-        assert_eq!(value("distances_in_last_period").as_deref(), Some("1"));
+        // The clear is a map change: the distances at the last joint state again, on no map.
+        assert_eq!(value("distances_published").as_deref(), Some("2"));
+        assert_eq!(value("distances_in_last_period").as_deref(), Some("2"));
+        let published = recorder.distances.lock().unwrap().clone();
+        let [before, after] = published.as_slice() else {
+            panic!("{} distances published", published.len());
+        };
+        assert_eq!(after.header.stamp, before.header.stamp);
+        assert_eq!(after.map_revision, before.map_revision + 1);
+        assert!(after
+            .cylinders
+            .iter()
+            .all(|c| c.status == Status::NoMap as u8));
     }
 }

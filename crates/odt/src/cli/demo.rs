@@ -20,22 +20,25 @@ use super::args::ParamsArgs;
 
 /// The shipped default, as the repository has it under `config/`.
 const EMBEDDED: &[(&str, &str)] = &[
-    ("params.yaml", include_str!("../../config/params.yaml")),
+    (
+        "params.yaml",
+        include_str!("../../../../config/params.yaml"),
+    ),
     (
         "robots/kr210/kr210.urdf",
-        include_str!("../../config/robots/kr210/kr210.urdf"),
+        include_str!("../../../../config/robots/kr210/kr210.urdf"),
     ),
     (
         "robots/kr210/kr210.xml",
-        include_str!("../../config/robots/kr210/kr210.xml"),
+        include_str!("../../../../config/robots/kr210/kr210.xml"),
     ),
     (
         "scenes/cell.obj",
-        include_str!("../../config/scenes/cell.obj"),
+        include_str!("../../../../config/scenes/cell.obj"),
     ),
     (
         "trajectories/demo.csv",
-        include_str!("../../config/trajectories/demo.csv"),
+        include_str!("../../../../config/trajectories/demo.csv"),
     ),
 ];
 
