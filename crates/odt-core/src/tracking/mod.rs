@@ -303,9 +303,9 @@ impl Tracker {
         self.counters.joint_states_dropped += 1;
     }
 
-    /// The joint states taken at once (`used` of them) are answered: the last one's positions
-    /// stand at `stamp_ns` (into the history, the stamp of the distances); the ones before it
-    /// were superseded. Returns the distances to publish.
+    /// The `used` joint states applied since the last answer are answered: the last one's
+    /// positions stand at `stamp_ns` (into the history, the stamp of the distances); the ones
+    /// before it were superseded (skipped). Returns the distances to publish.
     pub fn answer(&mut self, used: u64, stamp_ns: i64) -> Distances {
         self.counters.joint_states_skipped += used.saturating_sub(1);
         if let Ok(mut history) = self.history.lock() {

@@ -75,6 +75,12 @@ pub enum NodeError {
 /// faster than they are read.
 const MAX_BATCH: usize = 1000;
 
+/// The newest joint states of a batch answered each: a burst DDS hands over at once (the node's
+/// thread woke late) is answered in full, in order. More waiting means the node fell behind: the
+/// older ones are applied but not answered (skipped), so the newest answer waits for at most this
+/// many computations.
+const MAX_ANSWERED: usize = 4;
+
 /// One joint state as DDS handed it over.
 pub struct JointSample {
     /// The message, or why it could not be decoded.
@@ -178,13 +184,16 @@ impl<O: Outputs> Node<O> {
         self.log.log(level, text);
     }
 
-    /// Joint states taken at once: each checked and applied in order, the distances computed
-    /// once, at the positions of the last one used, stamped with its stamp.
+    /// Joint states taken at once: each checked and applied in order; the last
+    /// [`MAX_ANSWERED`] of them answered each (the distances at its positions, stamped with its
+    /// stamp), the ones before counted as skipped. The newest one used is always answered.
     pub fn on_joint_states(&mut self, batch: Vec<JointSample>) {
         let arrival = self.clock.now();
-        let mut newest: Option<(Time, Option<i64>)> = None;
-        let mut used = 0u64;
-        for sample in batch {
+        let answered_from = batch.len().saturating_sub(MAX_ANSWERED);
+        // Used since the last answer, and the newest of them.
+        let mut unanswered = 0u64;
+        let mut newest: Option<(Time, Since)> = None;
+        for (index, sample) in batch.into_iter().enumerate() {
             if let Some((publisher, sequence)) = &sample.publisher {
                 self.tracker.note_sequence(publisher, *sequence);
             }
@@ -202,8 +211,11 @@ impl<O: Outputs> Node<O> {
             };
             match self.tracker.joint_state(&state.input(), arrival) {
                 Ok(accepted) => {
-                    used += 1;
-                    newest = Some((state.header.stamp, sample.received_ns));
+                    unanswered += 1;
+                    let since = sample
+                        .received_ns
+                        .map_or(Since::Steady(arrival.steady_ns), Since::Wall);
+                    newest = Some((state.header.stamp, since));
                     if !accepted.ignored.is_empty() {
                         self.log.throttled("unknown_joints", LogLevel::Warn, &format!(
                             "joint_states: names that are not movable joints of the robot ignored: {}",
@@ -216,6 +228,9 @@ impl<O: Outputs> Node<O> {
                             &format!("joint_states: {warning}"),
                         );
                     }
+                    if index >= answered_from {
+                        self.answer(std::mem::take(&mut unanswered), state.header.stamp, since);
+                    }
                 }
                 Err(rejection) => self.log.throttled(
                     rejection.kind(),
@@ -224,10 +239,15 @@ impl<O: Outputs> Node<O> {
                 ),
             }
         }
-        let Some((stamp, received_ns)) = newest else {
-            return;
-        };
-        let since = received_ns.map_or(Since::Steady(arrival.steady_ns), Since::Wall);
+        // The newest used was before the answered ones, which were all dropped.
+        if let (Some((stamp, since)), true) = (newest, unanswered > 0) {
+            self.answer(unanswered, stamp, since);
+        }
+    }
+
+    /// The distances at the current positions, for the `used` joint states applied since the
+    /// last answer, the last of them stamped `stamp`.
+    fn answer(&mut self, used: u64, stamp: Time, since: Since) {
         self.last_since = Some(since);
         let distances = self.tracker.answer(used, stamp.nanos());
         self.publish(&distances, since);
@@ -759,7 +779,39 @@ mod tests {
     ];
 
     #[test]
-    fn a_batch_is_answered_once_at_its_last_used_joint_state() {
+    fn beyond_the_newest_few_a_batch_is_skipped_but_applied() {
+        let recorder = Recorder::default();
+        let (mut node, _) = shipped_node(recorder.clone());
+        let n = MAX_ANSWERED + 3;
+        // Partial joint states: the first one alone places the whole arm, skipped or not.
+        let mut batch = vec![sample(&JOINTS, &[0.2; 6], 1)];
+        batch.extend((1..n).map(|k| sample(&["joint_1"], &[0.01 * k as f64], 1 + k as i64)));
+        node.on_joint_states(batch);
+        let published = recorder.distances.lock().unwrap().clone();
+        let stamps: Vec<Time> = published.iter().map(|m| m.header.stamp).collect();
+        let newest: Vec<Time> = (n - MAX_ANSWERED + 1..=n)
+            .map(|k| Time::from_nanos(k as i64))
+            .collect();
+        assert_eq!(stamps, newest);
+        assert!(published
+            .iter()
+            .all(|m| m.cylinders.iter().all(|c| c.status != Status::NoPose as u8)));
+        let counters = *node.tracker().counters();
+        assert_eq!(counters.joint_states_skipped, (n - MAX_ANSWERED) as u64);
+        assert_eq!(counters.distances_published, MAX_ANSWERED as u64);
+
+        // The newest used is answered even when the ones after it were all dropped.
+        recorder.distances.lock().unwrap().clear();
+        let mut batch = vec![sample(&JOINTS, &[0.3; 6], 100)];
+        batch.extend((0..MAX_ANSWERED).map(|k| sample(&["nope"], &[0.0], 101 + k as i64)));
+        node.on_joint_states(batch);
+        let published = recorder.distances.lock().unwrap().clone();
+        assert_eq!(published.len(), 1);
+        assert_eq!(published[0].header.stamp, Time::from_nanos(100));
+    }
+
+    #[test]
+    fn a_burst_is_answered_in_order_each_used_joint_state() {
         let recorder = Recorder::default();
         let (mut node, lines) = shipped_node(recorder.clone());
         let bad = JointSample {
@@ -774,20 +826,25 @@ mod tests {
             sample(&JOINTS, &[0.1; 6], 3_000),
         ]);
         let published = recorder.distances.lock().unwrap().clone();
-        assert_eq!(published.len(), 1, "one answer per batch");
-        let answer = &published[0];
-        assert_eq!(answer.header.stamp, Time::from_nanos(3_000));
+        let stamps: Vec<Time> = published.iter().map(|m| m.header.stamp).collect();
+        assert_eq!(
+            stamps,
+            vec![Time::from_nanos(1_000), Time::from_nanos(3_000)]
+        );
+        let answer = &published[1];
         assert_eq!(answer.header.frame_id, "world");
         assert!(answer.latency >= 0.0);
         assert!(answer
             .cylinders
             .iter()
             .all(|c| c.status != Status::NoPose as u8 && c.status != Status::NoMap as u8));
+        // Each at its own positions.
+        assert_ne!(published[0].cylinders, published[1].cylinders);
         let counters = *node.tracker().counters();
         assert_eq!(counters.joint_states_received, 4);
         assert_eq!(counters.joint_states_dropped, 2);
-        assert_eq!(counters.joint_states_skipped, 1);
-        assert_eq!(counters.distances_published, 1);
+        assert_eq!(counters.joint_states_skipped, 0);
+        assert_eq!(counters.distances_published, 2);
         let lines = lines.lock().unwrap().join("\n");
         assert!(lines.contains("'joint_1' is given twice"), "{lines}");
         assert!(
