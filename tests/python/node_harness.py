@@ -54,12 +54,16 @@ class LoggedProcess:
 
 
 class OdtNode(LoggedProcess):
-    """`odt run` with the tests' service mapping (rmw_cyclonedds's), its output kept in a log file."""
+    """`odt run`, its output kept in a log file. By default with the service mapping of the Cyclone DDS clients
+    (rmw_cyclonedds's); `service_mapping=None` leaves the node's own default (fastrtps), as rclpy users on
+    rmw_fastrtps_cpp start it (then only the caller's --ros-args are given)."""
 
     def __init__(self, odt_bin, log_path, params_file=SHIPPED_PARAMS, ros_args=(), env=None,
                  service_mapping="cyclonedds"):
-        super().__init__([odt_bin, "run", "--params-file", params_file, "--ros-args",
-                          "-p", f"node.service_mapping:={service_mapping}", *ros_args], log_path, env)
+        if service_mapping is not None:
+            ros_args = ["-p", f"node.service_mapping:={service_mapping}", *ros_args]
+        ros_args = ["--ros-args", *ros_args] if ros_args else []
+        super().__init__([odt_bin, "run", "--params-file", params_file, *ros_args], log_path, env)
 
 
 class Client:

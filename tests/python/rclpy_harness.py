@@ -1,7 +1,7 @@
 """The real rclpy (ROS 2 Jazzy, on its default middleware rmw_fastrtps_cpp) as an ODT user's test script uses it:
-one context, one node, an executor spun by the caller; publishers, subscriptions and service clients. `odt run` is
-started as a user starts it, without `node.service_mapping`, so the services are carried as rmw_fastrtps expects
-(the node's default). Every user runs inside tests/netns-run: Ros refuses DDS anywhere else (ros_wire's guard)."""
+one context, one node, an executor spun by the caller; publishers, subscriptions and service clients. The tests
+start `odt run` as a user starts it, without `node.service_mapping` (node_harness.OdtNode with
+`service_mapping=None`), so the services are carried as rmw_fastrtps expects (the node's default). Every user runs inside tests/netns-run: Ros refuses DDS anywhere else (ros_wire's guard)."""
 import array
 import time
 
@@ -20,7 +20,7 @@ from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
 import ros_wire
-from node_harness import SHIPPED_PARAMS, TIMEOUT, LoggedProcess
+from node_harness import TIMEOUT
 
 # A joint state not answered within this is sent again (with a new stamp): discovery is asymmetric, the node's
 # writer may match this process's reader after this process's writer matched the node's reader, and a volatile
@@ -36,14 +36,6 @@ ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 # What tf2_ros's StaticTransformBroadcaster offers: the latched static transforms.
 TF_STATIC_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-class OdtProcess(LoggedProcess):
-    """`odt run` with the user's --ros-args only: the default service mapping is the one under test."""
-
-    def __init__(self, odt_bin, log_path, params_file=SHIPPED_PARAMS, ros_args=()):
-        ros_args = ["--ros-args", *ros_args] if ros_args else []
-        super().__init__([odt_bin, "run", "--params-file", params_file, *ros_args], log_path)
 
 
 def joined(namespace, name):

@@ -31,9 +31,9 @@ from distance_checks import SHIPPED_MARGIN, WORLD_FRAME, DistanceCheck, check_di
 from distance_reference import cylinder_world_poses, occupied_voxels_from_bt, occupied_voxels_from_tree
 from geometry import read_description
 from node_harness import (REPO, SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, TIMEOUT,
-                          LoggedProcess)
+                          LoggedProcess, OdtNode)
 from octomap_reference import read_scan
-from rclpy_harness import (AGAIN_AFTER, TF_STATIC_QOS, Arm, OdtProcess, Ros, depth_cloud, joined,
+from rclpy_harness import (AGAIN_AFTER, TF_STATIC_QOS, Arm, Ros, depth_cloud, joined,
                            static_transform)
 
 # The README's configuration (the flange near the cell's structure), and one a little off it whose closest
@@ -86,7 +86,8 @@ class Nodes:
         """`odt run`, placed in `namespace` and named `name` by remapping, as a user places a node."""
         ros_args = (["-r", f"__ns:={namespace}"] if namespace != "/" else []) + \
             (["-r", f"__node:={name}"] if name != "odt" else [])
-        process = OdtProcess(self.odt_bin, self.directory / f"{log_name}.log", params_file, ros_args)
+        process = OdtNode(self.odt_bin, self.directory / f"{log_name}.log", params_file, ros_args,
+                          service_mapping=None)
         self.ros.processes.append(process)
         self.started.append(process)
         return Tracker(self.ros, process, namespace, name)

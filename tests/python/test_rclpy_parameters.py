@@ -5,7 +5,6 @@ listed, with the value and the type the file gave it; the --ros-args override wi
 import math
 
 import pytest
-import rclpy
 import yaml
 from rcl_interfaces.msg import ParameterEvent, ParameterType
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -13,7 +12,8 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 import ros_wire as w
-from node_harness import SHIPPED_PARAMS, TIMEOUT, LoggedProcess
+from node_harness import SHIPPED_PARAMS, TIMEOUT, OdtNode
+from rclpy_harness import Ros
 
 OVERRIDE = ("map.resolution", 0.1)  # --ros-args -p, over the file's 0.05
 
@@ -62,48 +62,42 @@ def type_of(value):
 
 @pytest.fixture(scope="module")
 def ros(odt_bin, tmp_path_factory):
-    """The node with the shipped params file and its default service mapping, and an rclpy node with
-    a parameter client for it; a transient-local /parameter_events subscription made before the node
-    starts keeps what the node declared."""
-    w.require_loopback_only()
-    rclpy.init()
-    probe = rclpy.create_node("parameter_probe")
-    events = []
-    probe.create_subscription(
-        ParameterEvent, "/parameter_events",
-        lambda e: events.append(e) if e.node == "/odt" else None,
-        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    log = tmp_path_factory.mktemp("parameters") / "odt.log"
-    node = LoggedProcess([odt_bin, "run", "--params-file", SHIPPED_PARAMS, "--ros-args",
-                          "-p", f"{OVERRIDE[0]}:={OVERRIDE[1]}"], log)
-    client = AsyncParameterClient(probe, "/odt")
+    """The node with the shipped params file and its default service mapping, and an rclpy node with a
+    parameter client for it; a transient-local /parameter_events subscription made before the node starts
+    keeps what the nodes declared."""
+    ros = Ros("parameter_probe")
+    events = ros.collect(ParameterEvent, "/parameter_events", QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    node = OdtNode(odt_bin, tmp_path_factory.mktemp("parameters") / "odt.log",
+                   ros_args=["-p", f"{OVERRIDE[0]}:={OVERRIDE[1]}"], service_mapping=None)
+    ros.processes.append(node)
+    client = AsyncParameterClient(ros.node, "/odt")
     try:
         assert client.wait_for_services(timeout_sec=TIMEOUT), f"no parameter services:\n{node.output()}"
-        yield probe, client, events, node
+        yield ros, client, events, node
     finally:
         assert node.stop() == 0, node.output()
-        probe.destroy_node()
-        rclpy.shutdown()
+        ros.close()
 
 
-def result(probe, future):
-    rclpy.spin_until_future_complete(probe, future, timeout_sec=TIMEOUT)
+def result(ros, future):
+    ros.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
     assert future.done(), "no answer"
     return future.result()
 
 
-def listed(probe, client):
-    return list(result(probe, client.list_parameters()).result.names)
+def listed(ros, client):
+    return list(result(ros, client.list_parameters()).result.names)
 
 
 def test_every_parameter_of_the_file_is_listed_with_its_value_and_type(ros):
-    probe, client, _, node = ros
+    ros, client, _, node = ros
     expected = file_parameters()
-    names = listed(probe, client)
+    names = listed(ros, client)
     # The shipped file sets every parameter there is (templates filled in for its list entries).
     assert sorted(names) == sorted(expected), node.output()
-    values = result(probe, client.get_parameters(names)).values
-    types = result(probe, client.get_parameter_types(names)).types
+    values = result(ros, client.get_parameters(names)).values
+    types = result(ros, client.get_parameter_types(names)).types
     for name, value, ros_type in zip(names, values, types):
         want = expected[name]
         assert value.type == ros_type, name
@@ -117,10 +111,10 @@ def test_every_parameter_of_the_file_is_listed_with_its_value_and_type(ros):
 
 
 def test_descriptors_are_read_only_with_description_and_range(ros):
-    probe, client, _, _ = ros
-    names = listed(probe, client)
-    descriptors = result(probe, client.describe_parameters(names)).descriptors
-    types = result(probe, client.get_parameter_types(names)).types
+    ros, client, _, _ = ros
+    names = listed(ros, client)
+    descriptors = result(ros, client.describe_parameters(names)).descriptors
+    types = result(ros, client.get_parameter_types(names)).types
     for name, d, ros_type in zip(names, descriptors, types):
         assert d.name == name
         assert d.read_only, name
@@ -136,50 +130,51 @@ def test_descriptors_are_read_only_with_description_and_range(ros):
     assert threads.integer_range[0].from_value == 1 and not threads.floating_point_range
     assert "Unit: m." in by_name["map.resolution"].description
     assert "fastrtps" in by_name["node.service_mapping"].additional_constraints
-    unknown = result(probe, client.describe_parameters(["no.such.parameter"])).descriptors
+    unknown = result(ros, client.describe_parameters(["no.such.parameter"])).descriptors
     assert [(d.name, d.type) for d in unknown] == [("no.such.parameter", ParameterType.PARAMETER_NOT_SET)]
-    assert result(probe, client.get_parameters(["no.such.parameter"])).values[0].type == 0
+    assert result(ros, client.get_parameters(["no.such.parameter"])).values[0].type == 0
 
 
 def test_listing_by_prefix_and_depth_as_ros2_param_list(ros):
-    probe, client, _, _ = ros
-    everything = listed(probe, client)
-    top = result(probe, client.list_parameters(depth=1)).result
+    ros, client, _, _ = ros
+    everything = listed(ros, client)
+    top = result(ros, client.list_parameters(depth=1)).result
     assert sorted(top.names) == sorted(n for n in everything if "." not in n)
-    under_map = result(probe, client.list_parameters(prefixes=["map"], depth=1)).result
+    under_map = result(ros, client.list_parameters(prefixes=["map"], depth=1)).result
     assert sorted(under_map.names) == sorted(n for n in everything if n.startswith("map.") and n.count(".") == 1)
     assert list(under_map.prefixes) == ["map"]
-    cad = result(probe, client.list_parameters(prefixes=["map.cad"])).result
+    cad = result(ros, client.list_parameters(prefixes=["map.cad"])).result
     assert sorted(cad.names) == sorted(n for n in everything if n.startswith("map.cad."))
     assert "map.cad.cell" in cad.prefixes
 
 
 def test_every_set_is_refused_with_its_reason_and_changes_nothing(ros):
-    probe, client, _, _ = ros
+    ros, client, _, _ = ros
     wanted = [Parameter("map.resolution", value=0.2), Parameter("world_frame", value="elsewhere"),
               Parameter("no.such.parameter", value=1)]
-    results = result(probe, client.set_parameters(wanted)).results
+    results = result(ros, client.set_parameters(wanted)).results
     assert [r.successful for r in results] == [False, False, False]
     assert "read-only" in results[0].reason and "read-only" in results[1].reason
     assert "not a parameter" in results[2].reason
-    atomic = result(probe, client.set_parameters_atomically(wanted[:2])).result
+    atomic = result(ros, client.set_parameters_atomically(wanted[:2])).result
     assert not atomic.successful and "read-only" in atomic.reason
-    values = result(probe, client.get_parameters(["map.resolution", "world_frame"])).values
+    values = result(ros, client.get_parameters(["map.resolution", "world_frame"])).values
     assert [parameter_value_to_python(v) for v in values] == [OVERRIDE[1], "world"]
 
 
 def test_parameter_events_declare_them_at_start_up(ros):
-    probe, client, events, _ = ros
-    names = listed(probe, client)
-    for _ in range(int(TIMEOUT / 0.1)):
-        if events:
-            break
-        rclpy.spin_once(probe, timeout_sec=0.1)
-    assert len(events) == 1, "no (or more than one) declaration on /parameter_events"
-    event = events[0]
+    ros, client, events, _ = ros
+    names = listed(ros, client)
+
+    def declarations():
+        return [e for e in events if e.node == "/odt"]
+
+    ros.poll(declarations, TIMEOUT)
+    assert len(declarations()) == 1, "no (or more than one) declaration on /parameter_events"
+    event = declarations()[0]
     assert not event.changed_parameters and not event.deleted_parameters
     assert [p.name for p in event.new_parameters] == names
-    values = result(probe, client.get_parameters(names)).values
+    values = result(ros, client.get_parameters(names)).values
     for p, v in zip(event.new_parameters, values):
         a, b = parameter_value_to_python(p.value), parameter_value_to_python(v)
         a = list(a) if hasattr(a, "__len__") and not isinstance(a, str) else a
@@ -190,9 +185,7 @@ def test_parameter_events_declare_them_at_start_up(ros):
 def test_cyclone_mapping_serves_the_same_list(odt_bin, tmp_path):
     """With `node.service_mapping: cyclonedds` the services answer in rmw_cyclonedds's request/reply
     format (asked through Cyclone DDS's Python API, as rclpy on rmw_cyclonedds_cpp would)."""
-    w.require_loopback_only()
-    node = LoggedProcess([odt_bin, "run", "--params-file", SHIPPED_PARAMS, "--ros-args",
-                          "-p", "node.service_mapping:=cyclonedds"], tmp_path / "odt.log")
+    node = OdtNode(odt_bin, tmp_path / "odt.log")
     try:
         dds = w.Dds()
         client = w.ServiceClient(dds, "/odt/list_parameters", w.ListParameters_Request, w.ListParameters_Response)

@@ -9,19 +9,16 @@ import time
 from fractions import Fraction
 
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from odt_msgs.msg import DistanceArray
 from odt_msgs.srv import SaveMap
-from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
 import monitor_events as me
 from distance_checks import ACCURACY, check_distances
 from distance_reference import cylinder_world_poses, nearest_voxel, occupied_voxels_from_bt
-from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, TIMEOUT,
-                          LoggedProcess)
-from ros_wire import require_loopback_only
+from node_harness import SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, TIMEOUT, OdtNode
+from rclpy_harness import Ros
 
 # The docs' example, which the expected verdicts below are derived for.
 PROPERTY = "once[0:0.5]{clear: true}"
@@ -60,7 +57,7 @@ def configuration(s):
 @pytest.fixture
 def odt_node(odt_bin, tmp_path):
     """`odt run` on the shipped params, nothing overridden: the default service mapping (Fast DDS's, rclpy's)."""
-    node = LoggedProcess([odt_bin, "run", "--params-file", SHIPPED_PARAMS], tmp_path / "odt.log")
+    node = OdtNode(odt_bin, tmp_path / "odt.log", service_mapping=None)
     yield node
     if node.running():
         rc = node.stop()
@@ -68,53 +65,14 @@ def odt_node(odt_bin, tmp_path):
 
 
 @pytest.fixture
-def ros(tmp_path, monkeypatch):
-    """An rclpy node in a context of its own, on domain 0 (the node's: LoggedProcess drops ROS_*), with its
-    log files under tmp_path; spun by the test alone, so callbacks run only inside spin_until."""
-    require_loopback_only()
+def ros(odt_node, tmp_path, monkeypatch):
+    """An rclpy node in a context of its own, with its log files under tmp_path; spun by the test alone, so
+    callbacks run only while it waits. A failure shows the node's output."""
     monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "ros-log"))
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=0)
-    node = rclpy.create_node("runtime_monitor_test", context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    yield node, executor
-    executor.shutdown()
-    node.destroy_node()
-    context.try_shutdown()
-
-
-def spin_until(executor, condition, timeout):
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise TimeoutError("condition not met")
-        executor.spin_once(timeout_sec=0.05)
-
-
-def save_map(node, executor, path):
-    """~/save_map called from rclpy. A request not answered within 3 s is sent again, the earlier ones left
-    pending: the node's reply writer can match this client after its request was answered, and a volatile
-    reply is not resent; a request that finds the first still being saved is refused, so only the first
-    successful reply counts."""
-    client = node.create_client(SaveMap, "/odt/save_map")
-    assert client.wait_for_service(timeout_sec=TIMEOUT), "no /odt/save_map"
-    deadline = time.monotonic() + TIMEOUT
-    pending, refused = [], []
-    while True:
-        pending.append(client.call_async(SaveMap.Request(path=str(path))))
-
-        def replied():
-            return any(f.done() and f.result().success for f in pending)
-
-        try:
-            spin_until(executor, replied, min(3.0, max(deadline - time.monotonic(), 0.0)))
-            return next(f.result() for f in pending if f.done() and f.result().success)
-        except TimeoutError:
-            refused += [f.result().message for f in pending if f.done()]
-            pending = [f for f in pending if not f.done()]
-            if time.monotonic() >= deadline:
-                raise AssertionError(f"~/save_map: no successful reply; refused: {refused}")
+    ros = Ros("runtime_monitor_test")
+    ros.processes.append(odt_node)
+    yield ros
+    ros.close()
 
 
 def reference_clear(positions, voxels, margin):
@@ -193,10 +151,8 @@ def episodes(clear):
 def test_rosmonitoring_tl_oracle_judges_the_distances_as_the_property_says(odt_node, ros, tmp_path):
     clearance = me.property_module_from_docs()
     assert (clearance.PROPERTY, clearance.THRESHOLD, clearance.TOPIC) == (PROPERTY, THRESHOLD, TOPIC)
-    node, executor = ros
-    received = []
-    node.create_subscription(DistanceArray, "/distances", received.append, 100)
-    joint_states = node.create_publisher(JointState, "/joint_states", 10)
+    received = ros.collect(DistanceArray, "/distances", 100)
+    joint_states = ros.node.create_publisher(JointState, "/joint_states", 10)
     sent = {}  # stamp -> joint positions
 
     def send(k, s):
@@ -216,19 +172,17 @@ def test_rosmonitoring_tl_oracle_judges_the_distances_as_the_property_says(odt_n
     while not received:
         last = send(k, FAR)
         k += 1
-        try:
-            spin_until(executor, lambda: received, 1.0)
-        except TimeoutError:
-            if time.monotonic() >= deadline:
-                raise AssertionError(f"no distances from the node:\n{odt_node.output()}")
-    spin_until(executor, answered(last), TIMEOUT)
-    save_map(node, executor, tmp_path / "map.bt")
+        if ros.poll(lambda: received, 1.0) is None and time.monotonic() >= deadline:
+            ros.fail("no distances from the node")
+    ros.spin_until(answered(last), f"the answer to {last}")
+    saved = ros.call(SaveMap, "/odt/save_map", SaveMap.Request(path=str(tmp_path / "map.bt")))
+    assert saved.success, saved.message
     # The trajectory, each joint state sent when the previous one is answered (none is skipped by the node).
     trajectory = []
     for s in TRAJECTORY:
         trajectory.append(send(k, s))
         k += 1
-        spin_until(executor, answered(trajectory[-1]), TIMEOUT)
+        ros.spin_until(answered(trajectory[-1]), f"the answer to {trajectory[-1]}")
     keys = [stamp_key(m.header.stamp) for m in received]
     assert keys == sorted(set(keys)) and set(keys) <= set(sent) and keys[-len(trajectory):] == trajectory
 
