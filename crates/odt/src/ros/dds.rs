@@ -196,7 +196,7 @@ where
         reliable(10),
         reliable(10),
     )
-    .map_err(|e| NodeError::Dds(format!("service {name}: {e}")))
+    .map_err(dds_error(&format!("service {name}")))
 }
 
 /// ros2-client's request/reply mapping for the one the configuration names.

@@ -240,7 +240,7 @@ impl<O: Outputs> Node<O> {
             }
         }
         // The newest used was before the answered ones, which were all dropped.
-        if let (Some((stamp, since)), true) = (newest, unanswered > 0) {
+        if let Some((stamp, since)) = newest.filter(|_| unanswered > 0) {
             self.answer(unanswered, stamp, since);
         }
     }
