@@ -204,3 +204,25 @@ fn derived_cylinders_are_written_and_read_back() {
         assert!((dot.abs() - 1.0).abs() < 1e-12, "{d} vs {s}");
     }
 }
+
+#[test]
+fn a_damaged_recording_is_an_error_naming_it_not_a_panic() {
+    // Found by fuzzing: a record length mcap's reader sized its buffer by overflowed (a panic);
+    // a large one would have been allocated whole.
+    let recording = "crates/odt-fuzz/regressions/mcap_bag/record-length-overflow.mcap";
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("distances.csv");
+    let output = odt(&[
+        "replay",
+        "--params-file",
+        "config/params.yaml",
+        "--bag",
+        recording,
+        "--out-csv",
+        csv.to_str().unwrap(),
+    ]);
+    let message = stderr(&output);
+    assert_eq!(output.status.code(), Some(1), "{message}");
+    assert!(message.contains(recording), "{message}");
+    assert!(!message.contains("panicked"), "{message}");
+}

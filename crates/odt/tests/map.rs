@@ -283,3 +283,33 @@ fn a_box_through_cell_centers_clears_exactly_those_cells() {
         assert!(!after.contains_key(key));
     }
 }
+
+#[test]
+fn a_ray_without_direction_is_skipped_and_counted_its_hit_kept() {
+    // The input that made `odt map insert` walk forever: one point 1e-30 m from the origin,
+    // across the corner of four cells. Its squared length underflows in float, so OctoMap's walk
+    // never ends (octomap-python's insertPointCloud crashes on it).
+    let mut map = OccupancyMap::new(0.1, OccupancyParams::default()).expect("a valid resolution");
+    let end = Point3::new(-1e-30f32, -1e-30, 0.0);
+    let report = map
+        .insert_point_cloud(
+            &[end, Point3::new(0.55, 0.05, 0.05)],
+            Point3::origin(),
+            None,
+        )
+        .expect("a valid cloud");
+    assert_eq!(report.degenerate_rays, 1);
+    let cells = cells_of(&map);
+    let hit = map.grid().key_of(&end).expect("inside the tree");
+    assert!(
+        map.is_occupied(cells[&hit]),
+        "the point's own cell is a hit"
+    );
+    // The other ray is walked as ever: the origin's cell and the four after it are free.
+    let free: Vec<Key> = cells
+        .iter()
+        .filter(|&(_, &value)| !map.is_occupied(value))
+        .map(|(&key, _)| key)
+        .collect();
+    assert_eq!(free.len(), 5, "{free:?}");
+}

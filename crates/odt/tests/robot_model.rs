@@ -286,6 +286,23 @@ fn malformed_trees_are_rejected() {
         message.contains("bad.urdf") && message.contains("not a valid URDF"),
         "{message}"
     );
+    // urdf-rs takes time quadratic in the nesting (20,000 deep: 1.6 s; 100,000 deep: two minutes
+    // under the fuzzer's instrumentation). Refused before it reads it.
+    let deep = std::fs::read_to_string(
+        common::repo().join("crates/odt-fuzz/regressions/urdf/nested-9000-deep.urdf"),
+    )
+    .unwrap();
+    let message = urdf_error(&deep);
+    assert!(
+        message.contains("bad.urdf") && message.contains("nested more than 64 deep"),
+        "{message}"
+    );
+    let shallow = format!(
+        "<robot name=\"r\"><link name=\"a\"/>{}{}</robot>",
+        "<gazebo>".repeat(60),
+        "</gazebo>".repeat(60)
+    );
+    assert!(UrdfRobot::parse(&shallow, Path::new("ok.urdf")).is_ok());
 }
 
 fn description_error(text: &str) -> String {

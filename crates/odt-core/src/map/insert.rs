@@ -24,6 +24,10 @@ pub struct InsertionReport {
     pub beyond_max_range: usize,
     /// Points outside the tree's extent (no key), skipped.
     pub outside_map: usize,
+    /// Rays that end in another cell than the origin's but have no direction in single precision
+    /// (a point within about 1e-19 m of the origin, across a cell border): OctoMap's walk never
+    /// ends on them, so their free cells are skipped; their hit counts.
+    pub degenerate_rays: usize,
     /// Cells updated as free (a miss).
     pub free_cells: usize,
     /// Cells updated as occupied (a hit).
@@ -56,10 +60,10 @@ impl OccupancyMap {
             }
         }
         let grid = self.grid;
-        let (lo, hi) = ray_region(&grid, points, &origin, max_range);
+        let region = ray_region(&grid, points, &origin, max_range);
         let threads = threads_for(points.len()).min(self.insert_threads);
         let parts = on_all_cores(points, threads, |_, part| {
-            cast_rays(&grid, part, &origin, max_range, lo, hi)
+            cast_rays(&grid, part, &origin, max_range, &region)
         });
         let mut report = InsertionReport::default();
         let mut cells = BrickMap::<2>::new();
@@ -69,6 +73,7 @@ impl OccupancyMap {
             report.non_finite += part.report.non_finite;
             report.beyond_max_range += part.report.beyond_max_range;
             report.outside_map += part.report.outside_map;
+            report.degenerate_rays += part.report.degenerate_rays;
             cells.union_with(&part.overflow);
             match (&mut dense, part.grid) {
                 (Some(mine), Some(theirs)) => mine.union_with(&theirs),
@@ -114,8 +119,7 @@ fn cast_rays(
     points: &[Point3<f32>],
     origin: &Point3<f32>,
     max_range: Option<f64>,
-    lo: Key,
-    hi: Key,
+    region: &RayRegion,
 ) -> Cast {
     let mut report = InsertionReport {
         points: points.len(),
@@ -143,7 +147,7 @@ fn cast_rays(
         }
     }
     let mut overflow = BrickMap::<2>::new();
-    let mut dense = RayGrid::new(lo, hi);
+    let mut dense = RayGrid::new(region);
     // The rays the dense grid cannot hold, walked again by packed keys into the hashed cells.
     let mut elsewhere: Vec<Point3<f32>> = Vec::new();
     if let Some(cells) = &mut dense {
@@ -156,6 +160,7 @@ fn cast_rays(
             &frame,
             &mut origin_cell,
             &mut elsewhere,
+            &mut report.degenerate_rays,
         );
         let mut escaped = false;
         walk_all(walks, &mut |cell| escaped |= !cells.mark(FREE, cell));
@@ -166,6 +171,7 @@ fn cast_rays(
             // A walk left the grid (its margin should prevent it): all rays go the hashed way.
             dense = None;
             elsewhere = ends.clone();
+            report.degenerate_rays = 0;
         }
     } else {
         elsewhere = ends;
@@ -179,6 +185,7 @@ fn cast_rays(
         &PackedKeys,
         &mut origin_cell,
         &mut unlabelled,
+        &mut report.degenerate_rays,
     );
     walk_all(walks, &mut |cell| overflow.insert_packed(FREE, cell));
     if let Some(first) = origin_cell {
@@ -199,7 +206,7 @@ fn cast_rays(
 
 /// The walks of the rays from `origin` to `ends`, their cells labelled by `labels`. Every walk
 /// starts in the origin's cell: its label goes to `origin_cell` once a walk starts. Ends that
-/// `labels` cannot label go to `unlabelled`.
+/// `labels` cannot label go to `unlabelled`; degenerate rays are counted in `degenerate`.
 fn walks_to<'a>(
     grid: &'a super::Grid,
     origin: &'a Point3<f32>,
@@ -207,6 +214,7 @@ fn walks_to<'a>(
     labels: &'a impl CellLabels,
     origin_cell: &'a mut Option<u64>,
     unlabelled: &'a mut Vec<Point3<f32>>,
+    degenerate: &'a mut usize,
 ) -> impl Iterator<Item = RayWalk> + 'a {
     ends.iter()
         .filter_map(move |end| match RayWalk::start(grid, origin, end, labels) {
@@ -218,12 +226,22 @@ fn walks_to<'a>(
                 unlabelled.push(*end);
                 None
             }
+            RayStart::Degenerate => {
+                *degenerate += 1;
+                None
+            }
             RayStart::Outside | RayStart::SameCell => None,
         })
 }
 
 /// Largest dense ray grid, in cells (a byte per 8 cells and layer).
 const MAX_GRID_CELLS: u64 = 1 << 29;
+/// A grid more than this many times larger than the cells the rays can mark is too sparse to pay
+/// for its zeroing and its scan: a few long rays across a large box (one far point beside a
+/// near cloud) go the hashed way instead.
+const SPARSE_FILL: u64 = 64;
+/// Grids up to this many cells (32 KiB a layer) are taken however sparse.
+const MIN_SPARSE_GRID_CELLS: u64 = 1 << 18;
 
 /// Where a dense grid lies and how it numbers its cells: x fastest, so that a walk's step is one
 /// addition to the cell number.
@@ -261,12 +279,15 @@ struct RayGrid {
 }
 
 impl RayGrid {
-    fn new(lo: Key, hi: Key) -> Option<Self> {
-        let lo = lo.0.map(|k| k & !7);
+    /// A grid over `region`, if it is small enough and the rays would fill enough of it.
+    fn new(region: &RayRegion) -> Option<Self> {
+        let lo = region.lo.0.map(|k| k & !7);
+        let hi = region.hi.0;
         let dims: [u64; 3] =
-            std::array::from_fn(|a| (u64::from(hi.0[a] | 7) + 1).saturating_sub(u64::from(lo[a])));
+            std::array::from_fn(|a| (u64::from(hi[a] | 7) + 1).saturating_sub(u64::from(lo[a])));
         let cells = dims.iter().product::<u64>();
-        (cells <= MAX_GRID_CELLS).then(|| {
+        let sparse = cells > MIN_SPARSE_GRID_CELLS && cells / SPARSE_FILL > region.max_cells;
+        (cells <= MAX_GRID_CELLS && !sparse).then(|| {
             let bytes = (cells / 8) as usize;
             Self {
                 frame: GridFrame { lo, dims },
@@ -334,28 +355,52 @@ impl RayGrid {
     }
 }
 
-/// The keys that the rays can touch: the box of the origin and the finite points, cut to the
-/// max range around the origin.
+/// Where a cloud's rays run: the keys of the box around the origin and every end whose ray is
+/// walked, and at most how many cells the walks mark.
+struct RayRegion {
+    lo: Key,
+    hi: Key,
+    /// The walks' step bounds summed: the cells between each ray's ends along each axis, plus
+    /// three.
+    max_cells: u64,
+}
+
+/// The region of the rays from `origin` to `points`: the origin and every finite end inside the
+/// tree (the ends outside it cast nothing), within `max_range` of the origin, with two cells of
+/// slack.
 fn ray_region(
     grid: &super::Grid,
     points: &[Point3<f32>],
     origin: &Point3<f32>,
     max_range: Option<f64>,
-) -> (Key, Key) {
+) -> RayRegion {
+    let resolution = grid.resolution();
     let mut lo = *origin;
     let mut hi = *origin;
+    let mut max_cells = 0u64;
     for p in points {
-        if p.x.is_finite() && p.y.is_finite() && p.z.is_finite() {
-            lo = lo.inf(p);
-            hi = hi.sup(p);
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            continue;
         }
+        let beyond = max_range.is_some_and(|range| norm(sub(p, origin)) > range);
+        if !beyond && grid.key_of(p).is_none() {
+            continue;
+        }
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+        let span: f64 = (0..3)
+            .map(|a| {
+                let d = f64::from((p[a] - origin[a]).abs());
+                max_range.map_or(d, |range| d.min(range))
+            })
+            .sum();
+        max_cells = max_cells.saturating_add((span / resolution) as u64 + 6);
     }
-    let key = |c: f64, resolution: f64| {
+    let key = |c: f64| {
         // Clipped to the tree.
         let k = (c / resolution).floor() + 32768.0;
         k.clamp(0.0, 65535.0) as u16
     };
-    let resolution = grid.resolution();
     let mut low = [0u16; 3];
     let mut high = [0u16; 3];
     for a in 0..3 {
@@ -365,8 +410,53 @@ fn ray_region(
             h = h.min(f64::from(origin[a]) + range);
         }
         // Two cells of slack: a walk may step one cell past its end's box before it stops.
-        low[a] = key(l - 2.0 * resolution, resolution);
-        high[a] = key(h + 2.0 * resolution, resolution);
+        low[a] = key(l - 2.0 * resolution);
+        high[a] = key(h + 2.0 * resolution);
     }
-    (Key(low), Key(high))
+    RayRegion {
+        lo: Key(low),
+        hi: Key(high),
+        max_cells,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::Grid;
+
+    #[test]
+    fn the_ray_region_leaves_out_ends_outside_the_tree() {
+        // Found by fuzzing: one end at x = -83,195 m (outside the tree at 0.1 m, so never walked)
+        // stretched the dense grid over half the tree's width, zeroed and scanned for six rays.
+        let grid = Grid::new(0.1);
+        let origin = Point3::new(0.0f32, 0.0, 0.0);
+        let ends = [
+            Point3::new(1.0f32, 0.5, 0.2),
+            Point3::new(-83_194.7, 0.0, 0.0),
+        ];
+        let region = ray_region(&grid, &ends, &origin, None);
+        let near = grid.key_of(&ends[0]).expect("inside the tree");
+        assert!(
+            region.lo.0[0] >= 32768 - 2 && region.hi.0[0] <= near.0[0] + 2,
+            "{:?}",
+            region.lo
+        );
+        assert!(region.max_cells < 40, "{}", region.max_cells);
+        // Beyond the max range the end is cut to it, so it counts however far it is.
+        let region = ray_region(&grid, &ends, &origin, Some(5.0));
+        assert!(region.lo.0[0] <= 32768 - 50, "{:?}", region.lo);
+    }
+
+    #[test]
+    fn a_sparse_ray_region_gets_no_dense_grid() {
+        let region = |max_cells| RayRegion {
+            lo: Key([32768 - 1000, 32768, 32768]),
+            hi: Key([32768 + 1000, 32768 + 100, 32768 + 100]),
+            max_cells,
+        };
+        // 2,000 x 100 x 100 cells: worth a grid for a camera's rays, not for a few.
+        assert!(RayGrid::new(&region(2_000_000)).is_some());
+        assert!(RayGrid::new(&region(3_000)).is_none());
+    }
 }

@@ -61,6 +61,10 @@ pub(crate) enum RayStart {
     Unlabelled,
     /// Both ends in one cell: no free cell.
     SameCell,
+    /// The ends are in different cells but the ray has no direction in single precision (its
+    /// squared length underflows to zero): OctoMap's walk never reaches the end and never stops
+    /// (it exhausts memory and crashes). Skipped, and counted by the caller.
+    Degenerate,
     /// The origin's label, then the walk through the others.
     Walk(u64, RayWalk),
 }
@@ -82,6 +86,11 @@ pub(crate) struct RayWalk {
     current: u64,
     end: u64,
     length: f64,
+    /// Steps the walk may still take: no more than the cells between its ends' cells along each
+    /// axis, plus one per axis for rounding. A walk of OctoMap's arithmetic never needs them all
+    /// (it enters a cell only across a border that lies within the ray's length); the bound makes
+    /// every walk end whatever the floats do.
+    left: u64,
 }
 
 impl RayWalk {
@@ -101,6 +110,7 @@ impl RayWalk {
             current: 0,
             end: 0,
             length: 0.0,
+            left: 0,
         }
     }
 
@@ -125,6 +135,12 @@ impl RayWalk {
         };
         let mut direction = sub(end, origin);
         let length = norm(direction) as f32;
+        if !(length > 0.0 && length.is_finite()) {
+            return RayStart::Degenerate;
+        }
+        let left = (0..3)
+            .map(|axis| u64::from(key_origin.0[axis].abs_diff(key_end.0[axis])) + 1)
+            .sum();
         for d in &mut direction {
             *d /= length;
         }
@@ -169,13 +185,19 @@ impl RayWalk {
                 current: label_origin,
                 end: label_end,
                 length: f64::from(length),
+                left,
             },
         )
     }
 
-    /// The next free cell, or `None` when the walk has reached the end's cell.
+    /// The next free cell, or `None` when the walk has reached the end's cell, passed the ray's
+    /// length or taken all the steps it may.
     #[inline(always)]
     pub(crate) fn step(&mut self) -> Option<u64> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
         // OctoMap's choice: the smallest tMax, ties to the later axis; adding 0 to the axes not
         // chosen changes nothing, and avoids unpredictable branches.
         let x_before_y = self.t0 < self.t1;
@@ -290,9 +312,13 @@ mod lanes {
             let s0 = get_int(|w| w.s0);
             let s1 = get_int(|w| w.s1);
             let s2 = get_int(|w| w.s2);
+            let mut left = get_int(|w| w.left);
+            let one = _mm256_set1_epi64x(1);
+            let none_left = _mm256_setzero_si256();
             let active = (0..4).fold(0i32, |m, i| m | (i32::from(state[i].is_some()) << i));
             let mut cells = [0u64; 4];
             let ended = loop {
+                left = _mm256_sub_epi64(left, one);
                 let x_before_y = _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t1);
                 let pick0 = _mm256_and_pd(x_before_y, _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t2));
                 let pick1 = _mm256_andnot_pd(x_before_y, _mm256_cmp_pd::<_CMP_LT_OQ>(t1, t2));
@@ -312,14 +338,19 @@ mod lanes {
                 let nearest = _mm256_min_pd(t2, _mm256_min_pd(t1, t0));
                 let beyond = _mm256_cmp_pd::<_CMP_NLE_UQ>(nearest, length);
                 let done = _mm256_movemask_pd(_mm256_or_pd(reached, beyond)) & active;
+                // A lane that took its last step keeps its cell and ends, as `RayWalk::step`
+                // does on its next call.
+                let spent =
+                    _mm256_movemask_pd(_mm256_castsi256_pd(_mm256_cmpeq_epi64(left, none_left)))
+                        & active;
                 _mm256_storeu_si256(cells.as_mut_ptr().cast(), current);
                 for (i, cell) in cells.iter().enumerate() {
                     if (active & !done) >> i & 1 == 1 {
                         mark(*cell);
                     }
                 }
-                if done != 0 {
-                    break done;
+                if done | spent != 0 {
+                    break done | spent;
                 }
             };
             // Back into the arrays: the lanes still walking keep their state; the ended ones take
@@ -330,6 +361,8 @@ mod lanes {
                 out
             };
             let (t0, t1, t2) = (store(t0), store(t1), store(t2));
+            let mut steps_left = [0u64; 4];
+            _mm256_storeu_si256(steps_left.as_mut_ptr().cast(), left);
             _mm256_storeu_si256(cells.as_mut_ptr().cast(), current);
             for i in 0..4 {
                 let Some(walk) = &mut state[i] else { continue };
@@ -340,6 +373,7 @@ mod lanes {
                     walk.t1 = t1[i];
                     walk.t2 = t2[i];
                     walk.current = cells[i];
+                    walk.left = steps_left[i];
                 }
             }
         }
@@ -364,7 +398,7 @@ mod tests {
         mut free: impl FnMut(u64),
     ) -> bool {
         match RayWalk::start(grid, origin, end, &PackedKeys) {
-            RayStart::Outside | RayStart::Unlabelled => false,
+            RayStart::Outside | RayStart::Unlabelled | RayStart::Degenerate => false,
             RayStart::SameCell => true,
             RayStart::Walk(first, mut walk) => {
                 free(first);
@@ -409,6 +443,55 @@ mod tests {
         one_by_one.sort_unstable();
         together.sort_unstable();
         assert_eq!(one_by_one, together);
+    }
+
+    #[test]
+    fn a_ray_without_direction_is_degenerate_not_walked() {
+        // Across the corner of four cells, 1e-30 m from the origin: the squared length
+        // underflows in float. OctoMap's walk never ends on it.
+        let grid = Grid::new(0.1);
+        let origin = Point3::new(0.0f32, 0.0, 0.0);
+        let end = Point3::new(-1e-30f32, -1e-30, 0.0);
+        assert!(matches!(
+            RayWalk::start(&grid, &origin, &end, &PackedKeys),
+            RayStart::Degenerate
+        ));
+    }
+
+    #[test]
+    fn walks_end_before_their_step_bound() {
+        // The bound (the cells between the ends' cells, plus one per axis) cuts no walk of
+        // OctoMap's arithmetic: every walk ends in the end's cell or past the ray's length with
+        // steps left, rays ending on or near cell borders included.
+        let mut random = crate::random::SplitMix64(0x5eed);
+        for resolution in [0.01, 0.05, 0.1] {
+            let grid = Grid::new(resolution);
+            for i in 0..20_000 {
+                let mut coordinate = |scale: f64| {
+                    let c = (random.unit() - 0.5) * scale;
+                    // Every third coordinate on a cell border, give or take a rounding.
+                    if i % 3 == 0 {
+                        ((c / resolution).round() * resolution) as f32
+                    } else {
+                        c as f32
+                    }
+                };
+                let origin = Point3::new(coordinate(2.0), coordinate(2.0), coordinate(2.0));
+                let end = Point3::new(coordinate(8.0), coordinate(8.0), coordinate(8.0));
+                let RayStart::Walk(_, mut walk) = RayWalk::start(&grid, &origin, &end, &PackedKeys)
+                else {
+                    continue;
+                };
+                let mut steps = 0u64;
+                while walk.step().is_some() {
+                    steps += 1;
+                }
+                assert!(
+                    walk.left > 0 || walk.current == walk.end,
+                    "the walk from {origin:?} to {end:?} at {resolution} m was cut after {steps} steps"
+                );
+            }
+        }
     }
 
     #[test]

@@ -69,37 +69,47 @@ enum MeshFormat {
 /// Reads the file with the parser its extension names and checks that every vertex is finite
 /// and every index is in range.
 fn load(path: &Path) -> Result<TriangleMesh, MeshError> {
+    // The format first: a file of another kind is not read at all.
+    format_of(path)?;
     let error = |message: String| mesh_error(path, message);
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .unwrap_or_default();
-    let format = match extension.as_str() {
-        "stl" => MeshFormat::Stl,
-        "obj" => MeshFormat::Obj,
-        "dae" => MeshFormat::Collada,
-        "ply" => MeshFormat::Ply,
-        _ => {
-            return Err(error(format!(
-                "unsupported mesh format '.{extension}' (supported: {SUPPORTED_EXTENSIONS})"
-            )))
-        }
-    };
+    let metadata = std::fs::metadata(path).map_err(|e| error(format!("cannot read: {e}")))?;
+    if !metadata.is_file() {
+        // A device or a pipe could be read forever (a URDF may name any path).
+        return Err(error("not a regular file".into()));
+    }
     let bytes = std::fs::read(path).map_err(|e| error(format!("cannot read: {e}")))?;
-    let loader = mesh_loader::Loader::default();
-    let from_scene = |scene: std::io::Result<mesh_loader::Scene>| {
-        scene
-            .map_err(|e| e.to_string())
+    parse_mesh(&bytes, path)
+}
+
+/// The mesh in a file's bytes, read with the parser the extension of `path` names (the path
+/// names the file in errors); every vertex finite and every index in range, or an error.
+pub fn parse_mesh(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshError> {
+    let error = |message: String| mesh_error(path, message);
+    let format = format_of(path)?;
+    // Only the geometry is read: an OBJ's material library (`mtllib`, any path, /dev/zero as
+    // well) is never opened.
+    let loader = mesh_loader::Loader::default().custom_reader(|_| {
+        Err(std::io::Error::other(
+            "ODT reads a mesh's geometry only, no other file",
+        ))
+    });
+    let from_scene = |load: &dyn Fn() -> std::io::Result<mesh_loader::Scene>| {
+        quietly_caught(load)
+            .and_then(|scene| scene.map_err(|e| e.to_string()))
             .and_then(|scene| concatenate(&scene.meshes))
     };
     let mesh = match format {
-        MeshFormat::Stl => from_scene(loader.load_stl_from_slice(&bytes, path)),
-        MeshFormat::Obj => from_scene(loader.load_obj_from_slice(&bytes, path)),
-        MeshFormat::Collada => from_scene(loader.load_collada_from_slice(&bytes, path)),
-        MeshFormat::Ply => ply::parse_ply(&bytes),
+        MeshFormat::Stl => from_scene(&|| loader.load_stl_from_slice(bytes, path)),
+        MeshFormat::Obj => from_scene(&|| loader.load_obj_from_slice(bytes, path)),
+        MeshFormat::Collada => from_scene(&|| loader.load_collada_from_slice(bytes, path)),
+        MeshFormat::Ply => ply::parse_ply(bytes),
     }
-    .map_err(|message| error(format!("not a valid .{extension} mesh: {message}")))?;
+    .map_err(|message| {
+        error(format!(
+            "not a valid {} mesh: {message}",
+            format.extension()
+        ))
+    })?;
     if let Some(bad) = mesh
         .vertices
         .iter()
@@ -111,6 +121,69 @@ fn load(path: &Path) -> Result<TriangleMesh, MeshError> {
         )));
     }
     Ok(mesh)
+}
+
+fn format_of(path: &Path) -> Result<MeshFormat, MeshError> {
+    let extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    match extension.as_str() {
+        "stl" => Ok(MeshFormat::Stl),
+        "obj" => Ok(MeshFormat::Obj),
+        "dae" => Ok(MeshFormat::Collada),
+        "ply" => Ok(MeshFormat::Ply),
+        _ => Err(mesh_error(
+            path,
+            format!("unsupported mesh format '.{extension}' (supported: {SUPPORTED_EXTENSIONS})"),
+        )),
+    }
+}
+
+impl MeshFormat {
+    fn extension(&self) -> &'static str {
+        match self {
+            MeshFormat::Stl => ".stl",
+            MeshFormat::Obj => ".obj",
+            MeshFormat::Collada => ".dae",
+            MeshFormat::Ply => ".ply",
+        }
+    }
+}
+
+thread_local! {
+    /// Set while a mesh-loader parser runs on this thread: its panics are caught and told as an
+    /// error, so the panic hook stays quiet about them.
+    static IN_MESH_LOADER: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs a mesh-loader parser, its panics turned into an error. mesh-loader indexes its inputs
+/// without checking them (its COLLADA reader has bare `panic!()`s on inconsistent index
+/// streams): a bad file must be an error naming it, not the end of the process. The parsers read
+/// a byte slice and build a new scene, so a panic leaves nothing half-changed behind.
+fn quietly_caught<T>(parse: &dyn Fn() -> T) -> Result<T, String> {
+    static QUIET_HOOK: std::sync::Once = std::sync::Once::new();
+    QUIET_HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !IN_MESH_LOADER.with(std::cell::Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    IN_MESH_LOADER.with(|flag| flag.set(true));
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(parse));
+    IN_MESH_LOADER.with(|flag| flag.set(false));
+    outcome.map_err(|panic| {
+        let reason = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .filter(|s| !s.is_empty())
+            .unwrap_or_else(|| "inconsistent contents".into());
+        format!("the reader failed on it: {reason}")
+    })
 }
 
 /// One vertex list and one triangle list for all the meshes of a scene.
@@ -342,6 +415,46 @@ mod tests {
             &error_of("points.obj", b"v 0 0 0\nv 1 0 0\n"),
             &["no triangles"],
         );
+    }
+
+    #[test]
+    fn a_collada_file_the_reader_panics_on_is_an_error_naming_it() {
+        // Triangles whose vertices are another mesh's: mesh-loader's reader ends in `todo!()`.
+        let dae = std::fs::read(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../odt-fuzz/regressions/collada/vertices-of-another-mesh.dae"),
+        )
+        .unwrap_or_else(|e| panic!("the regression input: {e}"));
+        assert_contains(
+            &error_of("another.dae", &dae),
+            &["not a valid .dae mesh", "the reader failed on it"],
+        );
+        // And the process goes on: the next file reads as ever.
+        let obj = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        assert_eq!(mesh_of("after.obj", obj).triangles.len(), 1);
+    }
+
+    #[test]
+    fn an_obj_material_library_is_never_opened() {
+        // A material library may name any file; reading /dev/zero would never end.
+        let obj = b"mtllib /dev/zero\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n";
+        assert_eq!(mesh_of("materials.obj", obj).triangles.len(), 1);
+    }
+
+    #[test]
+    fn a_mesh_path_that_is_not_a_regular_file_is_refused() {
+        // A URDF may name any path: a device would be read forever, a directory is no mesh.
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let device = dir.path().join("zero.stl");
+        std::os::unix::fs::symlink("/dev/zero", &device).unwrap_or_else(|e| panic!("{e}"));
+        let directory = dir.path().join("dir.stl");
+        std::fs::create_dir(&directory).unwrap_or_else(|e| panic!("{e}"));
+        for path in [device, directory] {
+            match read_mesh(&path) {
+                Ok(mesh) => panic!("expected an error, got {mesh:?}"),
+                Err(e) => assert!(e.to_string().contains("not a regular file"), "{e}"),
+            }
+        }
     }
 
     #[test]

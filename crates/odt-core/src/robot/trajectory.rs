@@ -71,7 +71,9 @@ impl JointTrajectory {
         Self::parse(&text, path, robot)
     }
 
-    fn parse(text: &str, path: &Path, robot: &RobotModel) -> Result<Self, TrajectoryError> {
+    /// The trajectory in `text`, as [`JointTrajectory::read_csv`] reads it; `path` names the file
+    /// in errors.
+    pub fn parse(text: &str, path: &Path, robot: &RobotModel) -> Result<Self, TrajectoryError> {
         let line_error = |line: usize, message: String| TrajectoryError::Line {
             path: path.to_path_buf(),
             line,

@@ -84,10 +84,12 @@ impl UrdfRobot {
 
     /// Parses URDF text; `path` names the source in errors and anchors relative mesh paths.
     pub fn parse(text: &str, path: &Path) -> Result<Self, RobotError> {
-        let robot = urdf_rs::read_from_string(text).map_err(|e| RobotError::Urdf {
+        let urdf_error = |message: String| RobotError::Urdf {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        check_depth(text).map_err(urdf_error)?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_error(e.to_string()))?;
         let element_error = |element: String, message: String| RobotError::UrdfElement {
             path: path.to_path_buf(),
             element,
@@ -278,4 +280,32 @@ fn pose(origin: &urdf_rs::Pose) -> Result<Isometry3<f64>, String> {
         Translation3::new(x, y, z),
         UnitQuaternion::from_rotation_matrix(&Rotation3::from_euler_angles(roll, pitch, yaw)),
     ))
+}
+
+/// Elements a URDF may nest: a robot's are a few deep (robot, link, collision, geometry, mesh),
+/// a simulator's extensions a few more.
+const MAX_DEPTH: usize = 64;
+
+/// Refuses a document nested deeper than [`MAX_DEPTH`]: urdf-rs's readers take time quadratic in
+/// the depth (20,000 nested elements, 0.3 MB, take seconds). A document quick-xml cannot read is
+/// left to urdf-rs, whose error names the problem.
+fn check_depth(text: &str) -> Result<(), String> {
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut depth = 0usize;
+    loop {
+        match reader.read_event() {
+            Ok(quick_xml::events::Event::Start(_)) => {
+                depth += 1;
+                if depth > MAX_DEPTH {
+                    return Err(format!(
+                        "elements nested more than {MAX_DEPTH} deep (at byte {}): not a robot description",
+                        reader.buffer_position()
+                    ));
+                }
+            }
+            Ok(quick_xml::events::Event::End(_)) => depth = depth.saturating_sub(1),
+            Ok(quick_xml::events::Event::Eof) | Err(_) => return Ok(()),
+            Ok(_) => {}
+        }
+    }
 }

@@ -106,8 +106,11 @@ pub struct CloudStats {
     pub last_integration: f64,
     /// Points of the last cloud that went into the map (after filters).
     pub last_points: usize,
-    /// Bad transforms refused.
+    /// Bad transforms refused, and transform messages that could not be decoded.
     pub bad_transforms: u64,
+    /// Rays of integrated clouds whose free cells were skipped (no direction in single
+    /// precision: OctoMap's walk never ends on them).
+    pub degenerate_rays: u64,
 }
 
 /// Something to tell about a cloud or a transform: its kind (for throttling) and its text.
@@ -139,6 +142,9 @@ pub enum Integration {
         points: usize,
         /// Steady time the cloud arrived, ns.
         arrived_ns: i64,
+        /// Rays whose free cells were skipped: no direction in single precision (see
+        /// [`crate::map::InsertionReport::degenerate_rays`]).
+        degenerate_rays: usize,
     },
     /// Not yet: its transform or joint state may still come.
     Wait,
@@ -245,9 +251,10 @@ impl CloudIntegrator {
         filter.retain_outside(&mut to_insert);
         let origin = world_from_sensor.translation.vector.cast::<f32>();
         match map.insert_point_cloud(&to_insert, Point3::from(origin), policy.max_range) {
-            Ok(_) => Integration::Inserted {
+            Ok(report) => Integration::Inserted {
                 points: to_insert.len(),
                 arrived_ns,
+                degenerate_rays: report.degenerate_rays,
             },
             Err(e) => skipped(
                 SkipReason::Dropped,
@@ -341,6 +348,17 @@ impl<C: DepthCloud> MapUpdater<C> {
         })
     }
 
+    /// A transform message that could not even be decoded: refused as its transforms would be
+    /// (counted with them, told).
+    pub fn undecodable_transforms(&mut self, is_static: bool, error: &str) -> Remark {
+        self.stats.bad_transforms += 1;
+        let topic = if is_static { "/tf_static" } else { "/tf" };
+        Remark {
+            kind: "bad_transform",
+            text: format!("{topic}: a message could not be read, ignored: {error}"),
+        }
+    }
+
     /// Forgets every cell (static ones too).
     pub fn clear(&mut self) {
         self.map.reset();
@@ -372,8 +390,13 @@ impl<C: DepthCloud> MapUpdater<C> {
             },
         );
         match &outcome {
-            Integration::Inserted { points, .. } => {
+            Integration::Inserted {
+                points,
+                degenerate_rays,
+                ..
+            } => {
                 self.stats.integrated += 1;
+                self.stats.degenerate_rays += *degenerate_rays as u64;
                 self.stats.last_integration = started.elapsed().as_secs_f64();
                 self.stats.last_points = *points;
             }
@@ -502,7 +525,9 @@ mod tests {
             .transform(&camera([5.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0]), true)
             .is_none());
         match updater.integrate(at(1.04), &joints, false) {
-            Some(Integration::Inserted { points, arrived_ns }) => {
+            Some(Integration::Inserted {
+                points, arrived_ns, ..
+            }) => {
                 assert_eq!(points, 2);
                 assert_eq!(arrived_ns, at(1.02).steady_ns);
             }

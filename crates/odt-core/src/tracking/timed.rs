@@ -32,8 +32,19 @@ impl<T: Clone> TimedSamples<T> {
         }
     }
 
-    /// Adds `value` at `time_ns` (replacing one at the same time).
+    /// Adds `value` at `time_ns` (replacing one at the same time). A sample further behind the
+    /// newest than the samples are kept means that time went back (a restarted publisher, a
+    /// replayed clock, or a wrong stamp on the newest, far in the future): the samples start
+    /// again from it, as tf2 clears its buffer when time jumps back. Otherwise one stamp far in
+    /// the future would have every later sample forgotten at once, for good.
     pub fn push(&mut self, time_ns: i64, value: T) {
+        if self
+            .samples
+            .back()
+            .is_some_and(|(newest, _)| time_ns < newest.saturating_sub(self.keep_ns))
+        {
+            self.samples.clear();
+        }
         let at = self.samples.partition_point(|(t, _)| *t <= time_ns);
         if at > 0 && self.samples[at - 1].0 == time_ns {
             self.samples[at - 1].1 = value;
@@ -81,5 +92,27 @@ impl<T: Clone> TimedSamples<T> {
             (None, Some((t1, v1))) if t1 - time_ns <= tolerance_ns => Ok(v1.clone()),
             (None, Some(_)) => Err(Missing::Earlier),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stamp_far_in_the_future_does_not_shadow_the_samples_after_it() {
+        let second = 1_000_000_000;
+        let mut samples = TimedSamples::new(10 * second, 100);
+        samples.push(100 * second, 1);
+        // A wrong stamp, years ahead.
+        samples.push(300_000_000 * second, 2);
+        // The clock's own samples again: they are kept and found.
+        samples.push(101 * second, 3);
+        samples.push(102 * second, 4);
+        assert_eq!(samples.span(), Some((101 * second, 102 * second)));
+        assert_eq!(samples.at(102 * second, 0, |a, _, _| *a), Ok(4));
+        // A late sample within the window still goes in its place.
+        samples.push(95 * second, 5);
+        assert_eq!(samples.span(), Some((95 * second, 102 * second)));
     }
 }

@@ -167,12 +167,14 @@ pub fn insert(config: &Config, request: &InsertRequest) -> Result<()> {
     let elapsed = started.elapsed().as_secs_f64();
     map.write_file(request.out)?;
     eprintln!(
-        "odt: inserted {} points ({} not finite, {} beyond max range, {} outside the map) in \
-         {elapsed:.3} s: {} cells free, {} occupied, {} static cells kept; wrote {}",
+        "odt: inserted {} points ({} not finite, {} beyond max range, {} outside the map, {} \
+         degenerate rays) in {elapsed:.3} s: {} cells free, {} occupied, {} static cells kept; \
+         wrote {}",
         report.points,
         report.non_finite,
         report.beyond_max_range,
         report.outside_map,
+        report.degenerate_rays,
         report.free_cells,
         report.occupied_cells,
         report.static_cells_kept,

@@ -199,6 +199,10 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             "clouds_integrated".into(),
             json!(replayer.clouds.integrated),
         );
+        context.insert(
+            "degenerate_rays".into(),
+            json!(replayer.clouds.degenerate_rays),
+        );
         let remarks = |r: &crate::replay::Remarks| json!({"count": r.count, "first": r.first});
         context.insert("clouds_skipped".into(), remarks(&replayer.clouds.skipped));
         context.insert(
@@ -227,9 +231,10 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         report.samples,
         if replayer.clouds.integrated > 0 || replayer.clouds.skipped.count > 0 {
             format!(
-                "; clouds: {} integrated, {} skipped",
+                "; clouds: {} integrated, {} skipped, {} degenerate rays",
                 replayer.clouds.integrated,
-                replayer.clouds.skipped.count
+                replayer.clouds.skipped.count,
+                replayer.clouds.degenerate_rays
             )
         } else {
             String::new()

@@ -135,6 +135,9 @@ impl Kind {
     }
 }
 
+/// The longest record a recording may hold beyond its file's size (in a compressed chunk), bytes.
+const MAX_RECORD: usize = 64 << 20;
+
 /// Messages within this much of the newest recorded time are held back and sorted: a recorder's
 /// threads may write them slightly out of order.
 const REORDER_WINDOW_NS: u64 = 1_000_000_000;
@@ -249,7 +252,15 @@ impl BagReader {
                     path: file.clone(),
                     error,
                 })?;
-                let reader = mcap::io::MessageReader::new((self.open)(handle));
+                let size = handle.metadata().map_or(0, |m| m.len());
+                // The reader sizes its buffer by the length a record claims: a damaged length
+                // would be an allocation of any size (or a capacity overflow, a panic). No record
+                // is longer than its file, except one in a compressed chunk: those up to 64 MiB.
+                let limit = usize::try_from(size).unwrap_or(usize::MAX).max(MAX_RECORD);
+                let options =
+                    mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(limit);
+                let reader =
+                    mcap::io::MessageReader::new_with_options((self.open)(handle), options);
                 self.current = Some((file, reader));
                 continue;
             };

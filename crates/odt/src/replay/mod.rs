@@ -109,6 +109,9 @@ pub enum ReplayError {
 pub struct CloudCounts {
     /// Inserted into the map.
     pub integrated: u64,
+    /// Rays of the integrated clouds whose free cells were skipped (no direction in single
+    /// precision: OctoMap's walk never ends on them).
+    pub degenerate_rays: u64,
     /// Not inserted (no transform or joint state at their stamp, malformed, superseded).
     pub skipped: Remarks,
     /// Transforms on /tf and /tf_static that were refused (the node warns about them too).
@@ -232,8 +235,11 @@ impl Replayer {
     fn integrate_pending(&mut self, now: Now, at_end: bool, samples: &mut Vec<Sample>) {
         let joints = self.tracker.joint_history();
         match self.updater.integrate(now, &*joints, at_end) {
-            Some(Integration::Inserted { .. }) => {
+            Some(Integration::Inserted {
+                degenerate_rays, ..
+            }) => {
                 self.clouds.integrated += 1;
+                self.clouds.degenerate_rays += degenerate_rays as u64;
                 let map = Arc::new(self.updater.snapshot(None));
                 // As the node does: the new map is answered with the last joint state.
                 if let (_, Some(distances)) = self.tracker.map_changed(map, now) {

@@ -153,6 +153,7 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
             ),
             ("last_cloud_points", c.last_points.to_string()),
             ("bad_transforms", c.bad_transforms.to_string()),
+            ("degenerate_rays", c.degenerate_rays.to_string()),
         ]
     }))
     .map(|(key, value)| KeyValue {

@@ -14,7 +14,7 @@ pub mod names;
 mod node;
 pub mod parameters;
 pub mod player;
-mod save;
+pub mod save;
 mod sensing;
 
 pub use dds::DdsSettings;

@@ -17,6 +17,10 @@ use crate::tracking::{
 
 use super::msg::{Header, PointCloud2, PointField, TFMessage, Time};
 
+/// Clouds taken from one topic's reader at once beyond the one that woke the thread: more than
+/// its history holds, and a bound should the reader keep failing.
+const MAX_TAKEN: usize = 64;
+
 /// What the node loop tells the sensing thread.
 pub enum Command {
     /// Forget every cell; later updates carry this generation.
@@ -120,10 +124,22 @@ impl Sensing {
                             Ok((cloud, _)) => {
                                 // Superseded clouds are counted, not told: conflation is normal.
                                 let _ = self.updater.cloud(&topic, cloud, now);
-                                // Whatever else waits on the topics, the newest wins.
+                                // Whatever else waits on the topics, the newest wins; an
+                                // undecodable one is counted and told, and the rest still taken.
                                 for (topic, sub) in &clouds {
-                                    while let Ok(Some((cloud, _))) = sub.take() {
-                                        let _ = self.updater.cloud(topic, cloud, now);
+                                    for _ in 0..MAX_TAKEN {
+                                        match sub.take() {
+                                            Ok(Some((cloud, _))) => {
+                                                let _ = self.updater.cloud(topic, cloud, now);
+                                            }
+                                            Ok(None) => break,
+                                            Err(e) => {
+                                                let remark = self
+                                                    .updater
+                                                    .undecodable(topic, &e.to_string());
+                                                self.warn(remark);
+                                            }
+                                        }
                                     }
                                 }
                                 integrate_now = true;
@@ -135,16 +151,10 @@ impl Sensing {
                         }
                     }
                     message = tf_stream.select_next_some() => {
-                        if let Ok((message, _)) = message {
-                            self.add_transforms(&message, false);
-                            integrate_now = true;
-                        }
+                        integrate_now = self.on_transforms(message.map(|(m, _)| m), false);
                     }
                     message = static_stream.select_next_some() => {
-                        if let Ok((message, _)) = message {
-                            self.add_transforms(&message, true);
-                            integrate_now = true;
-                        }
+                        integrate_now = self.on_transforms(message.map(|(m, _)| m), true);
                     }
                     command = self.commands.recv().fuse() => match command {
                         Ok(Command::Clear { generation: g }) => {
@@ -208,10 +218,28 @@ impl Sensing {
         self.updater.snapshot(spare)
     }
 
-    fn add_transforms(&mut self, message: &TFMessage, is_static: bool) {
-        for transform in &message.transforms {
-            if let Some(remark) = self.updater.transform(&transform.stamped(), is_static) {
+    /// A message of /tf or /tf_static, or why it could not be decoded; true if it brought
+    /// transforms (a waiting cloud may now be placed).
+    fn on_transforms<E: std::fmt::Display>(
+        &mut self,
+        message: Result<TFMessage, E>,
+        is_static: bool,
+    ) -> bool {
+        match message {
+            Ok(message) => {
+                for transform in &message.transforms {
+                    if let Some(remark) = self.updater.transform(&transform.stamped(), is_static) {
+                        self.warn(remark);
+                    }
+                }
+                true
+            }
+            Err(e) => {
+                let remark = self
+                    .updater
+                    .undecodable_transforms(is_static, &e.to_string());
                 self.warn(remark);
+                false
             }
         }
     }
