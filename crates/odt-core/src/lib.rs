@@ -61,6 +61,7 @@
 
 #![deny(missing_docs)]
 
+pub mod caught;
 pub mod distance;
 pub mod map;
 pub mod mesh;

@@ -4,7 +4,7 @@
 
 #![deny(missing_docs)]
 
-pub use odt_core::{distance, map, mesh, pcd, robot, tracking, whole_file};
+pub use odt_core::{caught, distance, map, mesh, pcd, robot, tracking, whole_file};
 
 pub mod cli;
 pub mod config;

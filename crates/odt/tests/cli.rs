@@ -207,22 +207,31 @@ fn derived_cylinders_are_written_and_read_back() {
 
 #[test]
 fn a_damaged_recording_is_an_error_naming_it_not_a_panic() {
-    // Found by fuzzing: a record length mcap's reader sized its buffer by overflowed (a panic);
-    // a large one would have been allocated whole.
-    let recording = "crates/odt-fuzz/regressions/mcap_bag/record-length-overflow.mcap";
+    // Found by fuzzing: a record length mcap's reader sized its buffer by (a capacity overflow, or
+    // an allocation of any size), a schema field's length reserved whole, a chunk's remaining
+    // length subtracted below zero (a panic with overflow checks).
+    let dir = "crates/odt-fuzz/regressions/mcap_bag";
+    let mut recordings: Vec<String> = std::fs::read_dir(common::repo().join(dir))
+        .unwrap()
+        .map(|e| format!("{dir}/{}", e.unwrap().file_name().to_string_lossy()))
+        .collect();
+    recordings.sort();
+    assert_eq!(recordings.len(), 3, "{recordings:?}");
     let out = tempfile::tempdir().unwrap();
     let csv = out.path().join("distances.csv");
-    let output = odt(&[
-        "replay",
-        "--params-file",
-        "config/params.yaml",
-        "--bag",
-        recording,
-        "--out-csv",
-        csv.to_str().unwrap(),
-    ]);
-    let message = stderr(&output);
-    assert_eq!(output.status.code(), Some(1), "{message}");
-    assert!(message.contains(recording), "{message}");
-    assert!(!message.contains("panicked"), "{message}");
+    for recording in &recordings {
+        let output = odt(&[
+            "replay",
+            "--params-file",
+            "config/params.yaml",
+            "--bag",
+            recording,
+            "--out-csv",
+            csv.to_str().unwrap(),
+        ]);
+        let message = stderr(&output);
+        assert_eq!(output.status.code(), Some(1), "{recording}: {message}");
+        assert!(message.contains(recording.as_str()), "{message}");
+        assert!(!message.contains("panicked"), "{message}");
+    }
 }

@@ -704,3 +704,27 @@ fn shipped_robot() -> RobotModel {
     )
     .unwrap()
 }
+
+#[test]
+fn a_cylinder_larger_than_any_robot_part_is_refused() {
+    // Found by fuzzing: a description's radius of 6.2e15 m made parry's GJK fail an assertion
+    // against the voxels. The URDF's own primitives pass through the same check.
+    for (radius, length) in [("6222222222220220", "0.5"), ("0.05", "1e7")] {
+        let urdf = CHAIN.replace(
+            r#"<cylinder radius="0.05" length="0.5"/>"#,
+            &format!(r#"<cylinder radius="{radius}" length="{length}"/>"#),
+        );
+        let urdf = UrdfRobot::parse(&urdf, Path::new("chain.urdf")).unwrap();
+        let description = derive_description(&urdf, &PackageMap::default(), 0.0).unwrap();
+        let error = RobotModel::new(
+            urdf,
+            description,
+            None,
+            "world".into(),
+            Isometry3::identity(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(error.contains("must each be at most 1000 m"), "{error}");
+    }
+}

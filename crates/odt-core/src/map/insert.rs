@@ -394,7 +394,7 @@ fn ray_region(
                 max_range.map_or(d, |range| d.min(range))
             })
             .sum();
-        max_cells = max_cells.saturating_add((span / resolution) as u64 + 6);
+        max_cells = max_cells.saturating_add(((span / resolution) as u64).saturating_add(6));
     }
     let key = |c: f64| {
         // Clipped to the tree.

@@ -94,7 +94,8 @@ pub fn parse_mesh(bytes: &[u8], path: &Path) -> Result<TriangleMesh, MeshError> 
         ))
     });
     let from_scene = |load: &dyn Fn() -> std::io::Result<mesh_loader::Scene>| {
-        quietly_caught(load)
+        // mesh-loader indexes its inputs unchecked: its panics become this file's error.
+        crate::caught::caught(load)
             .and_then(|scene| scene.map_err(|e| e.to_string()))
             .and_then(|scene| concatenate(&scene.meshes))
     };
@@ -150,40 +151,6 @@ impl MeshFormat {
             MeshFormat::Ply => ".ply",
         }
     }
-}
-
-thread_local! {
-    /// Set while a mesh-loader parser runs on this thread: its panics are caught and told as an
-    /// error, so the panic hook stays quiet about them.
-    static IN_MESH_LOADER: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
-}
-
-/// Runs a mesh-loader parser, its panics turned into an error. mesh-loader indexes its inputs
-/// without checking them (its COLLADA reader has bare `panic!()`s on inconsistent index
-/// streams): a bad file must be an error naming it, not the end of the process. The parsers read
-/// a byte slice and build a new scene, so a panic leaves nothing half-changed behind.
-fn quietly_caught<T>(parse: &dyn Fn() -> T) -> Result<T, String> {
-    static QUIET_HOOK: std::sync::Once = std::sync::Once::new();
-    QUIET_HOOK.call_once(|| {
-        let previous = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if !IN_MESH_LOADER.with(std::cell::Cell::get) {
-                previous(info);
-            }
-        }));
-    });
-    IN_MESH_LOADER.with(|flag| flag.set(true));
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(parse));
-    IN_MESH_LOADER.with(|flag| flag.set(false));
-    outcome.map_err(|panic| {
-        let reason = panic
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .filter(|s| !s.is_empty())
-            .unwrap_or_else(|| "inconsistent contents".into());
-        format!("the reader failed on it: {reason}")
-    })
 }
 
 /// One vertex list and one triangle list for all the meshes of a scene.

@@ -75,6 +75,21 @@ pub enum RobotError {
         /// The defect of the tree.
         message: String,
     },
+    /// A cylinder larger than any robot's part: beyond it the narrow phase's floats lose the
+    /// voxels (parry's GJK fails on a radius of 1e15 m).
+    #[error("{path}: cylinder '{cylinder}': radius {radius} m and half height {half_height} m must each be at most {max} m")]
+    CylinderSize {
+        /// The description (or the URDF the cylinders were derived from).
+        path: PathBuf,
+        /// The cylinder's name.
+        cylinder: String,
+        /// Its radius, m.
+        radius: f64,
+        /// Its half height, m.
+        half_height: f64,
+        /// The largest allowed, m.
+        max: f64,
+    },
     /// A cylinder of the description is fixed to a link the URDF does not have.
     #[error("{path}: cylinder '{cylinder}' is fixed to link '{link}', which the URDF {urdf} does not have")]
     UnknownCylinderLink {

@@ -47,6 +47,10 @@ pub struct RobotConfig {
     pub world_from_root: Isometry3<f64>,
 }
 
+/// The largest radius and half height of a cylinder, m: larger than any robot's part, and far
+/// within what the narrow phase computes in f64 against voxels of a millimetre.
+pub const MAX_CYLINDER_SIZE: f64 = 1000.0;
+
 /// A robot ready to be placed: its tree, its cylinders bound to links, and where its root stands.
 #[derive(Clone, Debug)]
 pub struct RobotModel {
@@ -106,6 +110,19 @@ impl RobotModel {
                 root_frame: description.root_frame,
                 urdf_root: urdf.tree.root_link().to_string(),
                 urdf: urdf.path,
+            });
+        }
+        if let Some(c) = description
+            .cylinders
+            .iter()
+            .find(|c| !(c.radius <= MAX_CYLINDER_SIZE && c.half_height <= MAX_CYLINDER_SIZE))
+        {
+            return Err(RobotError::CylinderSize {
+                path,
+                cylinder: c.name.clone(),
+                radius: c.radius,
+                half_height: c.half_height,
+                max: MAX_CYLINDER_SIZE,
             });
         }
         let cylinder_link = description

@@ -264,7 +264,15 @@ impl BagReader {
                 self.current = Some((file, reader));
                 continue;
             };
-            let Some(message) = reader.next() else {
+            // mcap subtracts lengths a damaged file gives it: its panic is this file's error
+            // (the reader is dropped with the recording).
+            let next =
+                crate::caught::caught(|| reader.next()).map_err(|message| BagError::Mcap {
+                    path: file.clone(),
+                    messages: self.messages,
+                    message,
+                })?;
+            let Some(message) = next else {
                 self.current = None;
                 continue;
             };
