@@ -1,0 +1,3 @@
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| odt_fuzz::fuzz(data, odt_fuzz::targets::point_cloud));
