@@ -13,7 +13,8 @@ const BASE: usize = 64 << 20;
 /// Bytes per byte of input it may allocate at once beyond [`BASE`].
 const PER_INPUT_BYTE: usize = 1000;
 
-/// The largest allocation allowed now; `usize::MAX` outside an input.
+/// The largest allocation allowed now; `usize::MAX` outside an input. One for the process, as the
+/// inputs' work runs on several threads: one input at a time.
 static ALLOWED: AtomicUsize = AtomicUsize::new(usize::MAX);
 
 /// The largest single allocation an input of `input_len` bytes may make.

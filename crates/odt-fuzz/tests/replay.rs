@@ -37,8 +37,10 @@ fn replay(kind: &str) -> Vec<(&'static str, usize)> {
         .collect()
 }
 
+/// One test, not two: the allocation bound is the process's (the targets' insertion runs on
+/// several threads), and two replays side by side would set it for each other's inputs.
 #[test]
-fn every_target_runs_its_whole_corpus() {
+fn every_target_runs_its_corpus_and_every_regression_input() {
     let counts = replay("corpus");
     let empty: Vec<&str> = counts
         .iter()
@@ -48,13 +50,8 @@ fn every_target_runs_its_whole_corpus() {
     assert!(empty.is_empty(), "targets without a corpus: {empty:?}");
     let total: usize = counts.iter().map(|&(_, n)| n).sum();
     eprintln!("replayed {total} corpus inputs of {} targets", counts.len());
-}
-
-#[test]
-fn every_regression_input_is_handled() {
-    let counts = replay("regressions");
-    let total: usize = counts.iter().map(|&(_, n)| n).sum();
+    let regressions: usize = replay("regressions").iter().map(|&(_, n)| n).sum();
     // The inputs committed with their fixes (FUZZING.md lists them); none may go missing.
-    assert!(total >= 1, "no regression inputs found");
-    eprintln!("replayed {total} regression inputs");
+    assert!(regressions >= 9, "{regressions} regression inputs found");
+    eprintln!("replayed {regressions} regression inputs");
 }
