@@ -45,6 +45,7 @@ pub const TARGETS: &[(&str, Target)] = &[
 /// Runs `target` on one input under the allocation bound of its size. The fixtures (the shipped
 /// configuration, robot and a small map) are made before the bound applies.
 pub fn fuzz(data: &[u8], target: Target) {
+    limits::return_large_blocks();
     fixtures::prepare();
     let _bound = limits::Bound::for_input(data.len());
     target(data);

@@ -7,6 +7,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::io::Write;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Once;
 
 /// Bytes any input may allocate at once.
 const BASE: usize = 64 << 20;
@@ -47,6 +48,21 @@ pub fn raised<T>(allowed: usize, f: impl FnOnce() -> T) -> T {
     let value = f();
     ALLOWED.store(before, Ordering::Relaxed);
     value
+}
+
+/// Makes glibc give every block over 128 KiB its own mapping, returned to the kernel when freed
+/// (a fixed `M_MMAP_THRESHOLD`). By default the threshold grows to the largest block freed (up to
+/// 32 MiB), and such blocks, once freed, stay resident in the heap of the thread that made them:
+/// after a few hundred inputs the resident limit counted what earlier inputs left behind (309 MiB
+/// over the ray walk's corpus, against 70 MiB for its largest input alone), not what this one uses.
+pub fn return_large_blocks() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // SAFETY: mallopt only sets a parameter of glibc's allocator; called before any input.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 128 << 10);
+        }
+    });
 }
 
 /// The system allocator, aborting on an allocation beyond the bound in force (the fuzzer keeps
