@@ -5,8 +5,9 @@
 //! Each target is a function of the fuzzer's bytes in [`targets`]; a fuzz binary
 //! (`fuzz_targets/NAME.rs`) and the replay of the committed corpora and regressions
 //! (`tests/replay.rs`) both run it through [`fuzz`], which holds it to the allocation bound. What
-//! a target finds is a panic, an abort, a hang (libFuzzer's `-timeout`), resident memory beyond
-//! `-rss_limit_mb`, or one allocation beyond [`limits::allowed`].
+//! a target finds is a panic, an abort, a hang (more CPU time than [`limits`] allows, or
+//! libFuzzer's `-timeout` of wall time), resident memory beyond `-rss_limit_mb`, or one allocation
+//! beyond [`limits::allowed`].
 
 #![deny(missing_docs)]
 
@@ -42,10 +43,10 @@ pub const TARGETS: &[(&str, Target)] = &[
     ("ray_walk", targets::ray_walk),
 ];
 
-/// Runs `target` on one input under the allocation bound of its size. The fixtures (the shipped
-/// configuration, robot and a small map) are made before the bound applies.
+/// Runs `target` on one input under the limits of [`limits`]. The fixtures (the shipped
+/// configuration, robot and a small map) are made before they apply.
 pub fn fuzz(data: &[u8], target: Target) {
-    limits::return_large_blocks();
+    limits::install();
     fixtures::prepare();
     let _bound = limits::Bound::for_input(data.len());
     target(data);
