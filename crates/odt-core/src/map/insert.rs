@@ -128,23 +128,20 @@ fn cast_rays(
     let mut ends = Vec::with_capacity(points.len());
     let mut hits = Vec::new();
     for point in points {
-        if !(point.x.is_finite() && point.y.is_finite() && point.z.is_finite()) {
+        if !is_finite(point) {
             report.non_finite += 1;
             continue;
         }
-        match max_range {
-            Some(range) if norm(sub(point, origin)) > range => {
-                report.beyond_max_range += 1;
-                ends.push(truncate(origin, point, range));
-            }
-            _ => {
-                match grid.key_of(point) {
-                    Some(key) => hits.push(key),
-                    None => report.outside_map += 1,
-                }
-                ends.push(*point);
+        let (end, beyond) = ray_end(point, origin, max_range);
+        if beyond {
+            report.beyond_max_range += 1;
+        } else {
+            match grid.key_of(point) {
+                Some(key) => hits.push(key),
+                None => report.outside_map += 1,
             }
         }
+        ends.push(end);
     }
     let mut overflow = BrickMap::<2>::new();
     let mut dense = RayGrid::new(region);
@@ -201,6 +198,23 @@ fn cast_rays(
         grid: dense,
         overflow,
         report,
+    }
+}
+
+fn is_finite(p: &Point3<f32>) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+}
+
+/// Where the ray from `origin` to a finite `point` ends: at the point, or where it crosses
+/// `max_range` (then true), as OctoMap's `computeUpdate` cuts it.
+fn ray_end(
+    point: &Point3<f32>,
+    origin: &Point3<f32>,
+    max_range: Option<f64>,
+) -> (Point3<f32>, bool) {
+    match max_range {
+        Some(range) if norm(sub(point, origin)) > range => (truncate(origin, point, range), true),
+        _ => (*point, false),
     }
 }
 
@@ -365,8 +379,8 @@ struct RayRegion {
     max_cells: u64,
 }
 
-/// The region of the rays from `origin` to `points`: the origin and every finite end inside the
-/// tree (the ends outside it cast nothing), within `max_range` of the origin, with two cells of
+/// The region of the rays from `origin` to `points`: the origin and the end of every ray (cut at
+/// `max_range`) inside the tree (the rays that end outside it cast nothing), with two cells of
 /// slack.
 fn ray_region(
     grid: &super::Grid,
@@ -378,22 +392,14 @@ fn ray_region(
     let mut lo = *origin;
     let mut hi = *origin;
     let mut max_cells = 0u64;
-    for p in points {
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+    for point in points.iter().filter(|p| is_finite(p)) {
+        let (end, _) = ray_end(point, origin, max_range);
+        if grid.key_of(&end).is_none() {
             continue;
         }
-        let beyond = max_range.is_some_and(|range| norm(sub(p, origin)) > range);
-        if !beyond && grid.key_of(p).is_none() {
-            continue;
-        }
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-        let span: f64 = (0..3)
-            .map(|a| {
-                let d = f64::from((p[a] - origin[a]).abs());
-                max_range.map_or(d, |range| d.min(range))
-            })
-            .sum();
+        lo = lo.inf(&end);
+        hi = hi.sup(&end);
+        let span: f64 = (0..3).map(|a| f64::from((end[a] - origin[a]).abs())).sum();
         max_cells = max_cells.saturating_add(((span / resolution) as u64).saturating_add(6));
     }
     let key = |c: f64| {
@@ -404,14 +410,9 @@ fn ray_region(
     let mut low = [0u16; 3];
     let mut high = [0u16; 3];
     for a in 0..3 {
-        let (mut l, mut h) = (f64::from(lo[a]), f64::from(hi[a]));
-        if let Some(range) = max_range {
-            l = l.max(f64::from(origin[a]) - range);
-            h = h.min(f64::from(origin[a]) + range);
-        }
         // Two cells of slack: a walk may step one cell past its end's box before it stops.
-        low[a] = key(l - 2.0 * resolution);
-        high[a] = key(h + 2.0 * resolution);
+        low[a] = key(f64::from(lo[a]) - 2.0 * resolution);
+        high[a] = key(f64::from(hi[a]) + 2.0 * resolution);
     }
     RayRegion {
         lo: Key(low),
@@ -446,6 +447,14 @@ mod tests {
         // Beyond the max range the end is cut to it, so it counts however far it is.
         let region = ray_region(&grid, &ends, &origin, Some(5.0));
         assert!(region.lo.0[0] <= 32768 - 50, "{:?}", region.lo);
+        assert!(region.max_cells < 100, "{}", region.max_cells);
+        // Unless the cut end is itself outside the tree. Found by fuzzing: a max range of 1e25 m
+        // and one end beyond it gave a region to the tree's border and a saturated cell count,
+        // so a dense grid of half a billion cells was zeroed and scanned for eight rays.
+        let far = [ends[0], Point3::new(0.0f32, 9.8e26, 0.0)];
+        let region = ray_region(&grid, &far, &origin, Some(1e25));
+        assert!(region.hi.0[1] <= near.0[1] + 2, "{:?}", region.hi);
+        assert!(region.max_cells < 40, "{}", region.max_cells);
     }
 
     #[test]
