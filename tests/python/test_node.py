@@ -4,10 +4,12 @@ against the tests' own certified reference (distance_reference) over the occupie
 node saved through ~/save_map, read by octomap-python; cylinder poses by yourdfpy. Runs inside
 tests/netns-run (loopback only)."""
 import math
+import pathlib
 import random
 from dataclasses import dataclass, field
 import signal
 import subprocess
+import sys
 import threading
 import time
 
@@ -385,24 +387,104 @@ def test_newest_joint_state_wins_when_they_come_faster_than_processed(nodes, dds
     assert after["joint_states_dropped"] == "0"
 
 
-def test_a_node_whose_dds_stops_says_so_and_exits(nodes, dds):
-    """RustDDS's threads end when their wait is interrupted, as after SIGSTOP and SIGCONT: the node then
-    cannot be heard, so it must exit with an error (for a supervisor to restart it), not go silent."""
+def rustdds_threads(pid):
+    """The threads of process `pid` that RustDDS named (its discovery and event loop, per participant)."""
+    names = []
+    for comm in pathlib.Path(f"/proc/{pid}/task").glob("*/comm"):
+        try:
+            names.append(comm.read_text().strip())
+        except OSError:  # the thread ended meanwhile
+            pass
+    return [n for n in names if n.startswith("RustDDS")]
+
+
+def test_a_node_whose_dds_threads_end_rebuilds_them_and_answers_again(nodes, dds, tmp_path):
+    """RustDDS's threads end when their wait is interrupted, as after SIGSTOP and SIGCONT (a debugger, a frozen
+    container): the node then rebuilds its participant and endpoints in-process and answers again, with the
+    map, the joint history and the counters kept; /diagnostics and the log say so and count it."""
     node = nodes()
     client = Client(dds)
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
     client.wait_for_node()
-    client.ask(SHIPPED_JOINTS, [0.0] * 6)
-    for _ in range(30):  # a stop interrupts the wait only when it finds the threads waiting
+    first = client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    assert len(rustdds_threads(node.proc.pid)) == 2
+    rebuilt = "DDS: participant and endpoints rebuilt"
+    stops = 0
+    while rebuilt not in node.output():
+        # A stop interrupts the threads' wait only when it finds them waiting: stop again until one does.
+        assert stops < 60, node.output()
+        stops += 1
         node.proc.send_signal(signal.SIGSTOP)
         time.sleep(0.05)
         node.proc.send_signal(signal.SIGCONT)
         try:
-            node.proc.wait(2.0)
-            break
-        except subprocess.TimeoutExpired:
+            wait_until(lambda: rebuilt in node.output(), timeout=1.0)
+        except TimeoutError:
             pass
-    assert node.proc.returncode == 1, node.output()
+    resumed = time.monotonic()
+    assert node.running(), node.output()
     assert "RustDDS's threads have ended" in node.output()
+    # A new participant: a client's writer and reader match it anew, as they would a restarted node.
+    again = Client(dds)
+    again.wait_for_node()
+    # Not yet seen positions: the answer is computed after the rebuild, on the kept map.
+    answer = again.ask(SHIPPED_JOINTS, [0.3] * 6)
+    print(f"answered {time.monotonic() - resumed:.3f} s after the rebuild was logged ({stops} stops)")
+    assert answer.map_revision == first.map_revision
+    assert all(c.status != w.CylinderDistance.NO_POSE for c in answer.cylinders)
+    # The participant's threads were replaced, not added to.
+    assert len(rustdds_threads(node.proc.pid)) == 2
+    w.wait_matched(diagnostics)
+    reports = w.take_until(diagnostics, lambda s: any(int(diagnostics_values(d.status[0])["dds_rebuilds"]) >= 1
+                                                      for d in s))
+    status = next(d.status[0] for d in reports if int(diagnostics_values(d.status[0])["dds_rebuilds"]) >= 1)
+    values = diagnostics_values(status)
+    # The counters go on from before the rebuild: the first question (and perhaps its repeats) and this one.
+    assert int(values["joint_states_received"]) >= 2
+    assert int(values["distances_published"]) >= 2
+    # The first report after a rebuild warns of it.
+    warned = [d.status[0] for d in reports if "DDS rebuilt" in d.status[0].message]
+    assert warned and warned[0].level == w.DiagnosticStatus.WARN, [d.status[0].message for d in reports]
+    # The map is still the node's: saved through the rebuilt ~/save_map, as it was loaded.
+    reply = save_map(dds, "/odt/save_map", tmp_path / "after.bt")
+    assert reply.success, reply.message
+    assert len(occupied_voxels_from_bt(tmp_path / "after.bt")[0]) > 1000
+
+
+VANISHING_PEER = """
+import os, sys, time
+sys.path.insert(0, sys.argv[1])
+import ros_wire as w
+from node_harness import Client
+dds = w.Dds()
+client = Client(dds)  # a reliable reader of the distances, matched, that will never acknowledge again
+client.wait_for_node()
+client.ask({joints!r}, [0.1] * 6)
+save = w.ServiceClient(dds, "/odt/save_map", w.SaveMap_Request, w.SaveMap_Response)
+try:
+    save.call(sys.argv[2], timeout=0.001)  # the request goes out; the peer is gone before the reply
+except TimeoutError:
+    pass
+os._exit(0)  # no goodbye: its endpoints vanish as a killed process's do
+"""
+
+
+def test_a_peer_that_vanishes_mid_call_leaves_the_node_answering(nodes, dds, tmp_path):
+    node = nodes()
+    script = VANISHING_PEER.format(joints=list(SHIPPED_JOINTS))
+    peer = subprocess.run([sys.executable, "-c", script, str(pathlib.Path(__file__).parent), str(tmp_path / "gone.bt")],
+                          capture_output=True, text=True, timeout=60)
+    assert peer.returncode == 0, peer.stderr
+    # The node finished the save of the vanished caller (its file whole) and goes on answering others.
+    wait_until(lambda: "~/save_map: map written" in node.output())
+    assert len(occupied_voxels_from_bt(tmp_path / "gone.bt")[0]) > 1000
+    client = Client(dds)
+    client.wait_for_node()
+    for k in range(20):
+        client.ask(SHIPPED_JOINTS, [0.01 * k] * 6)
+    reply = save_map(dds, "/odt/save_map", tmp_path / "after.bt")
+    assert reply.success, reply.message
+    assert node.running() and "could not publish" not in node.output(), node.output()
 
 
 def test_diagnostics_warn_without_joint_states_and_are_ok_while_they_flow(nodes, dds):

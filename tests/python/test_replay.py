@@ -369,7 +369,7 @@ def test_every_distance_of_a_csv_replay_equals_the_reference(csv_run, motion, re
     assert left_open <= MAX_OPEN
     # Both kinds of rows occur: distances within the margin and beyond it.
     assert np.isfinite(values).any() and np.isinf(values).any() and not np.isnan(values).any()
-    assert not (out["csv"].parent / "csv.csv.partial").exists()
+    assert not list(out["csv"].parent.glob("*.partial"))  # (hidden files too: pathlib matches them)
 
 
 def test_the_summary_has_the_references_minima_and_violation_spans(csv_run, motion, reference, cad_map):

@@ -128,11 +128,10 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
     };
     let mut replayer = Replayer::new(config, &source_name)?;
     let mut report = Report::new(replayer.robot(), &config.safety, config.distance.margin);
-    let csv_partial = whole_file::partial_path(request.out_csv);
-    let file = std::fs::File::create(&csv_partial)
-        .with_context(|| format!("{}", csv_partial.display()))?;
-    let mut csv = std::io::BufWriter::new(file);
-    let csv_error = |e: std::io::Error| anyhow::anyhow!("{}: {e}", csv_partial.display());
+    let csv_error = |e: std::io::Error| anyhow::anyhow!("{}: {e}", request.out_csv.display());
+    // Removed unless committed: an error leaves no CSV, and an older one as it was.
+    let mut csv_file = whole_file::WholeFile::create(request.out_csv).map_err(csv_error)?;
+    let mut csv = std::io::BufWriter::new(csv_file.file());
     writeln!(csv, "{}", report.csv_header()).map_err(csv_error)?;
     let mut samples = Vec::new();
     let mut span: Option<(i64, i64)> = None;
@@ -163,19 +162,14 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
     }
     bar.finish_and_clear();
     if let Err(e) = outcome {
-        let _ = std::fs::remove_file(&csv_partial);
         return Err(e.into());
     }
     replayer.finish(span.map_or(0, |s| s.1), &mut samples);
     write_samples(&mut samples, &mut report).map_err(csv_error)?;
     report.finish();
     let processing_seconds = processing.elapsed().as_secs_f64();
-    csv.into_inner()
-        .map_err(|e| csv_error(e.into_error()))?
-        .sync_all()
-        .map_err(csv_error)?;
-    whole_file::finish(request.out_csv)
-        .with_context(|| format!("{}", request.out_csv.display()))?;
+    csv.into_inner().map_err(|e| csv_error(e.into_error()))?;
+    csv_file.commit().map_err(csv_error)?;
     let recorded_seconds = span.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
     let speed_factor = recorded_seconds / processing_seconds.max(1e-9);
 

@@ -207,20 +207,52 @@ pub(crate) fn service_mapping(mapping: RequestReplyMapping) -> ServiceMapping {
     }
 }
 
-/// RustDDS's threads: its discovery and its participant's event loop.
-pub(crate) const DDS_THREADS: usize = 2;
+/// The threads RustDDS started for one participant (its discovery and its event loop), by their
+/// Linux thread ids: RustDDS ends them on any error of their wait (an `EINTR` after `SIGSTOP` and
+/// `SIGCONT` among them), and the participant is then deaf and mute for good.
+pub(crate) struct DdsThreads(Vec<u32>);
 
-/// How many of this process's threads are RustDDS's (by the names it gives them, as Linux keeps
-/// their first 15 bytes); 0 where that cannot be read.
-pub(crate) fn dds_threads() -> usize {
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
-        return 0;
-    };
-    tasks
-        .filter_map(|task| task.ok())
-        .filter_map(|task| std::fs::read_to_string(task.path().join("comm")).ok())
-        .filter(|name| name.starts_with("RustDDS"))
-        .count()
+impl DdsThreads {
+    /// The RustDDS threads running now (by the names it gives them, as Linux keeps their first
+    /// 15 bytes); none where that cannot be read.
+    pub(crate) fn running() -> Self {
+        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+            return Self(Vec::new());
+        };
+        let ids = tasks
+            .filter_map(|task| task.ok())
+            .filter_map(|task| task.file_name().to_str()?.parse::<u32>().ok())
+            .filter(|&id| is_rustdds(id))
+            .collect();
+        Self(ids)
+    }
+
+    /// The threads of `self` that were not running in `before`: those a participant built in
+    /// between started.
+    pub(crate) fn started_since(self, before: &Self) -> Self {
+        Self(
+            self.0
+                .into_iter()
+                .filter(|id| !before.0.contains(id))
+                .collect(),
+        )
+    }
+
+    /// How many threads are watched (0: the participant cannot be watched).
+    pub(crate) fn count(&self) -> usize {
+        self.0.len()
+    }
+
+    /// True if one of the threads has ended.
+    pub(crate) fn one_ended(&self) -> bool {
+        self.0.iter().any(|&id| !is_rustdds(id))
+    }
+}
+
+/// True if this process has a thread `id` that RustDDS named.
+fn is_rustdds(id: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/self/task/{id}/comm"))
+        .is_ok_and(|name| name.starts_with("RustDDS"))
 }
 
 #[cfg(test)]

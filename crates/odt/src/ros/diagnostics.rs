@@ -15,6 +15,9 @@ pub struct Report<'a> {
     pub clouds: Option<CloudStats>,
     /// Joint states dropped up to the last report.
     pub dropped_before: u64,
+    /// Times the node rebuilt its DDS, and that many up to the last report.
+    pub dds_rebuilds: u64,
+    pub dds_rebuilds_before: u64,
     /// Steady time the node started, ns.
     pub started_ns: i64,
     pub node: &'a str,
@@ -30,6 +33,8 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
         latencies,
         clouds,
         dropped_before,
+        dds_rebuilds,
+        dds_rebuilds_before,
         started_ns,
         node,
         hardware_id,
@@ -73,6 +78,15 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
             format!(
                 "{} joint states dropped in the last period",
                 counters.joint_states_dropped - dropped_before
+            ),
+        ));
+    }
+    if dds_rebuilds > dds_rebuilds_before {
+        problems.push((
+            DiagnosticStatus::WARN,
+            format!(
+                "DDS rebuilt after its threads ended ({} in the last period, {dds_rebuilds} in all)",
+                dds_rebuilds - dds_rebuilds_before
             ),
         ));
     }
@@ -130,6 +144,7 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
         ("distances_in_last_period", latencies.len().to_string()),
         ("max_latency_in_last_period_s", seconds(max_latency)),
         ("cylinders_without_pose", without_pose.to_string()),
+        ("dds_rebuilds", dds_rebuilds.to_string()),
         (
             "last_cloud_to_distance_s",
             seconds(tracker.last_cloud_to_distance()),

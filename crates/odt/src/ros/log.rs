@@ -2,6 +2,8 @@
 
 use std::collections::HashMap;
 use std::io::Write as _;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ros2_client::dds::{NodeLoggingHandle, RosoutRaw};
@@ -18,7 +20,7 @@ pub type LogSink = Box<dyn FnMut(LogLevel, &str) + Send>;
 pub struct Logger {
     sink: LogSink,
     level: LogLevel,
-    throttled: HashMap<&'static str, (Instant, u64)>,
+    throttled: HashMap<String, (Instant, u64)>,
 }
 
 impl Logger {
@@ -63,6 +65,11 @@ impl Logger {
         })
     }
 
+    /// Lines go to `sink` from now on (the node rebuilt its DDS, and with it /rosout).
+    pub fn set_sink(&mut self, sink: LogSink) {
+        self.sink = sink;
+    }
+
     /// Logs `text`, if `level` is at or above the logger's.
     pub fn log(&mut self, level: LogLevel, text: &str) {
         if level >= self.level {
@@ -71,7 +78,7 @@ impl Logger {
     }
 
     /// Logs at most once per 5 s (`THROTTLE`) for each `key`.
-    pub fn throttled(&mut self, key: &'static str, level: LogLevel, text: &str) {
+    pub fn throttled(&mut self, key: &str, level: LogLevel, text: &str) {
         let now = Instant::now();
         match self.throttled.get_mut(key) {
             Some((last, suppressed)) if now.duration_since(*last) < THROTTLE => *suppressed += 1,
@@ -83,8 +90,83 @@ impl Logger {
                     text.to_string()
                 };
                 self.log(level, &text);
-                self.throttled.insert(key, (now, 0));
+                self.throttled.insert(key.to_string(), (now, 0));
             }
         }
     }
+}
+
+/// A line a dependency (RustDDS, ros2-client) logged through the `log` facade.
+pub struct DependencyLine {
+    pub level: LogLevel,
+    /// Where it was logged (the module path, `rustdds::discovery::...`).
+    pub target: String,
+    pub text: String,
+}
+
+/// The dependencies' lines, as the node's loop takes them.
+pub struct DependencyLines {
+    pub lines: smol::channel::Receiver<DependencyLine>,
+    /// Lines dropped because the loop did not take them in time, since it last took this count.
+    pub dropped: Arc<AtomicU64>,
+}
+
+/// Lines waiting for the node's loop at most: a dependency that logs in a burst loses the rest
+/// (counted), it never waits.
+const QUEUED_LINES: usize = 256;
+
+/// The process's `log` backend: each record at or above the node's level is queued for the
+/// node's loop, which logs it with its own lines (stderr, /rosout), throttled. Queued rather than
+/// written at once: RustDDS logs on its own threads, and also while the node publishes on
+/// /rosout, which would then call DDS from within DDS.
+struct Forwarder {
+    lines: smol::channel::Sender<DependencyLine>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl log::Log for Forwarder {
+    fn enabled(&self, metadata: &log::Metadata) -> bool {
+        metadata.level() <= log::max_level()
+    }
+
+    fn log(&self, record: &log::Record) {
+        if !self.enabled(record.metadata()) {
+            return;
+        }
+        let level = match record.level() {
+            log::Level::Error => LogLevel::Error,
+            log::Level::Warn => LogLevel::Warn,
+            log::Level::Info => LogLevel::Info,
+            log::Level::Debug | log::Level::Trace => LogLevel::Debug,
+        };
+        let line = DependencyLine {
+            level,
+            target: record.target().to_string(),
+            text: record.args().to_string(),
+        };
+        if self.lines.try_send(line).is_err() {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    fn flush(&self) {}
+}
+
+/// Installs the process's `log` backend at `level`; `None` if the process has one already (the
+/// node was started twice in one process: the first node hears the dependencies).
+pub fn forward_dependency_logs(level: LogLevel) -> Option<DependencyLines> {
+    let (sender, lines) = smol::channel::bounded(QUEUED_LINES);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let forwarder = Forwarder {
+        lines: sender,
+        dropped: dropped.clone(),
+    };
+    log::set_boxed_logger(Box::new(forwarder)).ok()?;
+    log::set_max_level(match level {
+        LogLevel::Debug => log::LevelFilter::Debug,
+        LogLevel::Info => log::LevelFilter::Info,
+        LogLevel::Warn => log::LevelFilter::Warn,
+        LogLevel::Error | LogLevel::Fatal => log::LevelFilter::Error,
+    });
+    Some(DependencyLines { lines, dropped })
 }

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use futures::stream::FuturesUnordered;
 use futures::{FutureExt, StreamExt};
+use ros2_client::dds::{Server, Subscription};
 use ros2_client::qos::{Durability, Reliability};
 use ros2_client::RmwRequestId;
 use thiserror::Error;
@@ -18,12 +19,12 @@ use crate::tracking::{
     name_list, CloudStats, Distances, MapUpdater, SystemClock, Tracker, TrackerError,
 };
 
-use super::dds::{self, dds_threads, publisher, qos, reliable, subscription, DdsSettings};
+use super::dds::{self, publisher, qos, reliable, subscription, DdsSettings, DdsThreads};
 use super::diagnostics;
-use super::log::Logger;
+use super::log::{forward_dependency_logs, DependencyLine, DependencyLines, Logger};
 use super::msg::{
     wall_nanos, DiagnosticArray, DistanceArray, Empty, Header, JointState, MarkerArray,
-    PointCloud2, SaveMapRequest, SaveMapResponse, TFMessage, Time,
+    ParameterEvent, PointCloud2, SaveMapRequest, SaveMapResponse, TFMessage, Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
 use super::parameters::{events_publisher, ParameterServers, ParameterTable};
@@ -139,6 +140,9 @@ pub struct Node<O> {
     started_ns: i64,
     name: String,
     hardware_id: String,
+    /// Times the node rebuilt its DDS, and that many up to the last diagnostics report.
+    dds_rebuilds: u64,
+    dds_rebuilds_at_last_report: u64,
 }
 
 impl<O: Outputs> Node<O> {
@@ -170,6 +174,8 @@ impl<O: Outputs> Node<O> {
             started_ns: clock.now().steady_ns,
             name,
             hardware_id,
+            dds_rebuilds: 0,
+            dds_rebuilds_at_last_report: 0,
             tracker,
         }
     }
@@ -335,6 +341,8 @@ impl<O: Outputs> Node<O> {
                 latencies: &self.latencies,
                 clouds,
                 dropped_before: self.dropped_at_last_report,
+                dds_rebuilds: self.dds_rebuilds,
+                dds_rebuilds_before: self.dds_rebuilds_at_last_report,
                 started_ns: self.started_ns,
                 node: &self.name,
                 hardware_id: &self.hardware_id,
@@ -342,6 +350,7 @@ impl<O: Outputs> Node<O> {
             now,
         );
         self.dropped_at_last_report = self.tracker.counters().joint_states_dropped;
+        self.dds_rebuilds_at_last_report = self.dds_rebuilds;
         self.latencies.clear();
         let array = DiagnosticArray {
             header: Header {
@@ -359,13 +368,61 @@ impl<O: Outputs> Node<O> {
         }
     }
 
-    /// DDS can no longer carry anything: told, and the node stops with the error.
-    pub fn on_dds_failure(&mut self) -> NodeError {
-        let message = "RustDDS's threads have ended (they end when a wait of theirs is \
-            interrupted, as after SIGSTOP and SIGCONT): the node can neither hear nor be heard, \
-            so it exits";
-        self.log.log(LogLevel::Fatal, message);
-        NodeError::Dds(message.into())
+    /// The participant's DDS threads have ended: nothing is heard or sent until the node rebuilds
+    /// its DDS (`on_dds_rebuilt`). Told and counted; the map, the joint history and the counters
+    /// are kept.
+    pub fn on_dds_failure(&mut self) {
+        self.dds_rebuilds += 1;
+        let text = format!(
+            "DDS: RustDDS's threads have ended (they end when a wait of theirs is interrupted, as \
+            after SIGSTOP and SIGCONT): the node can neither hear nor be heard, so it rebuilds its \
+            participant and endpoints (rebuild {}); the map, the joint history and the counters \
+            are kept",
+            self.dds_rebuilds
+        );
+        self.log.log(LogLevel::Error, &text);
+    }
+
+    /// The node's DDS is rebuilt: its publications go to `outputs` and its log to `sink`, the
+    /// sensing thread goes on with `endpoints`; `took` is how long the rebuild took.
+    pub fn on_dds_rebuilt(
+        &mut self,
+        outputs: O,
+        sink: super::log::LogSink,
+        endpoints: Option<Endpoints>,
+        took: Duration,
+    ) {
+        self.outputs = outputs;
+        self.log.set_sink(sink);
+        if let (Some(link), Some(endpoints)) = (&self.sensing, endpoints) {
+            let _ = link
+                .commands
+                .try_send(Command::Reconnect(Box::new(endpoints)));
+        }
+        let text = format!(
+            "DDS: participant and endpoints rebuilt in {:.0} ms (rebuild {}): listening again",
+            took.as_secs_f64() * 1e3,
+            self.dds_rebuilds
+        );
+        self.log.log(LogLevel::Info, &text);
+    }
+
+    /// A line a dependency logged (RustDDS, ros2-client): into the node's log, at most one per
+    /// 5 s for each of its modules and levels; `dropped` lines were lost before it (the queue was
+    /// full).
+    pub fn on_dependency_log(&mut self, line: DependencyLine, dropped: u64) {
+        if dropped > 0 {
+            self.log.throttled(
+                "dependency_lines_dropped",
+                LogLevel::Warn,
+                &format!(
+                    "{dropped} lines the DDS libraries logged were dropped (too many at once)"
+                ),
+            );
+        }
+        let key = format!("{}:{}", line.target, line.level.name());
+        let text = format!("{}: {}", line.target, line.text);
+        self.log.throttled(&key, line.level, &text);
     }
 
     /// Publishes `distances` (and their markers, at most at the marker rate); `since` is when
@@ -429,16 +486,110 @@ impl Outputs for Publishers {
     }
 }
 
-/// Subscribes the cloud topics and TF and starts the sensing thread (none without cloud topics).
-fn start_sensing(
+/// Everything the node made on one DDS participant. RustDDS cannot restart a participant whose
+/// threads have ended: the node then drops this whole and connects anew.
+struct Connection {
+    /// Dropping it stops its spinner, whose thread holds the participant until then.
+    _ros_node: ros2_client::dds::Node,
+    joint_states: Subscription<JointState>,
+    save_map: Server<SaveMapRequest, SaveMapResponse>,
+    clear_map: Server<Empty, Empty>,
+    /// Holds the parameter declaration for late joiners (transient local).
+    _parameter_events: ros2_client::dds::Publisher<ParameterEvent>,
+    /// Dropping it ends the parameter services' thread.
+    _parameters_stop: smol::channel::Sender<()>,
+    /// The participant's RustDDS threads, watched.
+    threads: DdsThreads,
+}
+
+/// A new connection, and what the node loop and the sensing thread take from it.
+struct Connected {
+    connection: Connection,
+    outputs: Publishers,
+    sink: super::log::LogSink,
+    /// The sensing thread's endpoints (none without cloud topics).
+    sensing: Option<Endpoints>,
+}
+
+/// A participant in the settings' domain and, on it, the node with every topic, service and
+/// thread it serves.
+fn connect(config: &Config, settings: &NodeSettings) -> Result<Connected, NodeError> {
+    let names = &settings.names;
+    let before = DdsThreads::running();
+    let context = settings.dds.context()?;
+    let threads = DdsThreads::running().started_since(&before);
+    let mut ros_node = dds::new_node(&context, names, settings.rosout_logs)?;
+    let sink = Logger::node_sink(
+        names.fully_qualified(),
+        settings.stdout_logs,
+        settings.rosout_logs.then(|| ros_node.logging_handle()),
+    );
+    // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
+    let joint_states = subscription::<JointState>(
+        &mut ros_node,
+        names,
+        "joint_states",
+        qos(Reliability::BestEffort, 100),
+    )?;
+    let outputs = Publishers {
+        distances: publisher(&mut ros_node, names, "distances", reliable(10))?,
+        markers: publisher(&mut ros_node, names, "distance_markers", reliable(1))?,
+        diagnostics: publisher(&mut ros_node, names, "/diagnostics", reliable(10))?,
+    };
+    let sensing = sensing_endpoints(&mut ros_node, names, config)?;
+    let mapping = dds::service_mapping(config.node.service_mapping);
+    let save_map = dds::server::<SaveMapRequest, SaveMapResponse>(
+        &mut ros_node,
+        names,
+        mapping,
+        "~/save_map",
+        "odt_msgs",
+        "SaveMap",
+    )?;
+    let clear_map = dds::server::<Empty, Empty>(
+        &mut ros_node,
+        names,
+        mapping,
+        "~/clear_map",
+        "std_srvs",
+        "Empty",
+    )?;
+    let parameters = ParameterTable::new(names.fully_qualified(), &settings.parameters);
+    let parameter_servers = ParameterServers::new(&mut ros_node, names, mapping)?;
+    let parameter_events = events_publisher(&mut ros_node, names)?;
+    let declaration = parameters.declaration(Time::now());
+    let (parameters_stop, stop) = smol::channel::bounded(1);
+    std::thread::Builder::new()
+        .name("odt parameters".into())
+        .spawn(move || smol::block_on(parameter_servers.serve(parameters, stop)))
+        .map_err(|e| NodeError::Dds(format!("starting the parameter services: {e}")))?;
+    dds::spin(&mut ros_node)?;
+    parameter_events
+        .publish(declaration)
+        .map_err(|e| NodeError::Dds(format!("/parameter_events: {e}")))?;
+    Ok(Connected {
+        connection: Connection {
+            _ros_node: ros_node,
+            joint_states,
+            save_map,
+            clear_map,
+            _parameter_events: parameter_events,
+            _parameters_stop: parameters_stop,
+            threads,
+        },
+        outputs,
+        sink,
+        sensing,
+    })
+}
+
+/// The cloud topics' and TF's subscriptions and the `occupied_voxels` publisher (none without
+/// cloud topics).
+fn sensing_endpoints(
     node: &mut ros2_client::dds::Node,
     names: &NodeNames,
     config: &Config,
-    tracker: &Tracker,
-    clock: SystemClock,
-    updates: smol::channel::Sender<MapUpdate>,
-    warnings: smol::channel::Sender<(&'static str, String)>,
-) -> Result<Option<SensingLink>, NodeError> {
+) -> Result<Option<Endpoints>, NodeError> {
     if config.clouds.topics.is_empty() {
         return Ok(None);
     }
@@ -462,6 +613,23 @@ fn start_sensing(
         reliable(1000).durability(Durability::TransientLocal),
     )?;
     let occupied_voxels = publisher::<PointCloud2>(node, names, "occupied_voxels", reliable(1))?;
+    Ok(Some(Endpoints {
+        clouds,
+        tf,
+        tf_static,
+        occupied_voxels,
+    }))
+}
+
+/// Starts the sensing thread on `endpoints`.
+fn start_sensing(
+    endpoints: Endpoints,
+    config: &Config,
+    tracker: &Tracker,
+    clock: SystemClock,
+    updates: smol::channel::Sender<MapUpdate>,
+    warnings: smol::channel::Sender<(&'static str, String)>,
+) -> Result<SensingLink, NodeError> {
     let mut map = tracker.map_to_build_on();
     map.set_insert_threads(config.clouds.threads);
     let (commands, command_receiver) = smol::channel::unbounded();
@@ -479,22 +647,31 @@ fn start_sensing(
         commands: command_receiver,
         warnings,
     };
-    let endpoints = Endpoints {
-        clouds,
-        tf,
-        tf_static,
-        occupied_voxels,
-    };
     let thread = std::thread::Builder::new()
         .name("odt sensing".into())
         .spawn(move || sensing.run(endpoints))
         .map_err(|e| NodeError::Dds(format!("starting the sensing thread: {e}")))?;
-    Ok(Some(SensingLink {
+    Ok(SensingLink {
         commands,
         recycle,
         stats,
         thread,
-    }))
+    })
+}
+
+/// How often the node looks whether its participant's DDS threads still run: a rebuild starts
+/// within this of their end.
+const DDS_WATCH_PERIOD: Duration = Duration::from_millis(100);
+
+/// How long the node waits before it tries again to rebuild a DDS that could not be rebuilt.
+const DDS_RETRY_PERIOD: Duration = Duration::from_secs(1);
+
+/// Why the node's loop on one connection ended.
+enum Exit {
+    /// `shutdown` received.
+    Shutdown,
+    /// The participant's DDS threads ended.
+    DdsEnded,
 }
 
 /// Runs the node until `shutdown` receives (or its sender is dropped).
@@ -503,81 +680,46 @@ pub fn run(
     settings: &NodeSettings,
     shutdown: smol::channel::Receiver<()>,
 ) -> Result<(), NodeError> {
-    let names = &settings.names;
     let clock = SystemClock::default();
+    let dependency_lines = forward_dependency_logs(settings.log_level);
     let (tracker, map_warnings) = config.tracker(clock.now())?;
-
-    let context = settings.dds.context()?;
-    let mut ros_node = dds::new_node(&context, names, settings.rosout_logs)?;
-    let sink = Logger::node_sink(
-        names.fully_qualified(),
-        settings.stdout_logs,
-        settings.rosout_logs.then(|| ros_node.logging_handle()),
-    );
+    let Connected {
+        mut connection,
+        outputs,
+        sink,
+        sensing: endpoints,
+    } = connect(config, settings)?;
     let log = Logger::new(sink, settings.log_level);
-
-    // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
-    let joint_states = subscription::<JointState>(
-        &mut ros_node,
-        names,
-        "joint_states",
-        qos(Reliability::BestEffort, 100),
-    )?;
-    let outputs = Publishers {
-        distances: publisher(&mut ros_node, names, "distances", reliable(10))?,
-        markers: publisher(&mut ros_node, names, "distance_markers", reliable(1))?,
-        diagnostics: publisher(&mut ros_node, names, "/diagnostics", reliable(10))?,
-    };
     let (update_sender, map_updates) = smol::channel::bounded(1);
     let (warning_sender, sensing_warnings) = smol::channel::bounded(64);
     // The first block_on of the process spawns smol's "async-io" thread, which drives every timer
     // and I/O event when no block_on does, and a thread inherits its creator's scheduling policy:
     // spawned from here it keeps the default one, not the sensing thread's idle policy.
     smol::block_on(std::future::ready(()));
-    let sensing = start_sensing(
-        &mut ros_node,
-        names,
+    let sensing = endpoints
+        .map(|endpoints| {
+            start_sensing(
+                endpoints,
+                config,
+                &tracker,
+                clock,
+                update_sender,
+                warning_sender,
+            )
+        })
+        .transpose()?;
+    let mut node = Node::new(
+        tracker,
         config,
-        &tracker,
         clock,
-        update_sender,
-        warning_sender,
-    )?;
-    let mut node = Node::new(tracker, config, clock, outputs, log, names.node.clone());
+        outputs,
+        log,
+        settings.names.node.clone(),
+    );
     node.sensing = sensing;
     for warning in &map_warnings {
         node.log(LogLevel::Warn, &format!("map: {warning}"));
     }
-
-    let mapping = dds::service_mapping(config.node.service_mapping);
-    let save_map = dds::server::<SaveMapRequest, SaveMapResponse>(
-        &mut ros_node,
-        names,
-        mapping,
-        "~/save_map",
-        "odt_msgs",
-        "SaveMap",
-    )?;
-    let clear_map = dds::server::<Empty, Empty>(
-        &mut ros_node,
-        names,
-        mapping,
-        "~/clear_map",
-        "std_srvs",
-        "Empty",
-    )?;
-    let parameters = ParameterTable::new(names.fully_qualified(), &settings.parameters);
-    let parameter_servers = ParameterServers::new(&mut ros_node, names, mapping)?;
-    let parameter_events = events_publisher(&mut ros_node, names)?;
-    let declaration = parameters.declaration(Time::now());
-    std::thread::Builder::new()
-        .name("odt parameters".into())
-        .spawn(move || smol::block_on(parameter_servers.serve(parameters)))
-        .map_err(|e| NodeError::Dds(format!("starting the parameter services: {e}")))?;
-
-    let watch_dds = dds_threads() == dds::DDS_THREADS;
-    dds::spin(&mut ros_node)?;
-
     let robot = node.tracker().robot();
     let started = format!(
         "tracking {} cylinders of {} {} in frame '{}' on DDS domain {}{}; map revision {}",
@@ -594,92 +736,187 @@ pub fn run(
         node.tracker().map().revision,
     );
     node.log(LogLevel::Info, &started);
-    if let Err(e) = parameter_events.publish(declaration) {
-        node.log(
-            LogLevel::Warn,
-            &format!("/parameter_events: could not publish: {e}"),
-        );
-    }
 
-    let reply = |node: &mut Node<Publishers>, service: &str, sent: Result<(), String>| {
-        if let Err(e) = sent {
-            node.log(LogLevel::Warn, &format!("{service}: could not reply: {e}"));
-        }
+    let channels = Channels {
+        shutdown: &shutdown,
+        map_updates: &map_updates,
+        sensing_warnings: &sensing_warnings,
+        dependency_lines: dependency_lines.as_ref(),
     };
-    let outcome = smol::block_on(async {
-        let mut joint_stream = std::pin::pin!(joint_states.async_stream());
-        let mut save_requests = std::pin::pin!(save_map.receive_request_stream());
-        let mut clear_requests = std::pin::pin!(clear_map.receive_request_stream());
-        let mut diagnostics_timer = smol::Timer::interval(Duration::from_secs(1));
-        let mut pending_saves = FuturesUnordered::new();
-        let outcome = loop {
-            futures::select! {
-                first = joint_stream.select_next_some() => {
-                    let mut batch = vec![joint_sample(first)];
-                    while batch.len() < MAX_BATCH {
-                        match joint_states.take() {
-                            Ok(Some(sample)) => batch.push(joint_sample::<ros2_client::ReadError>(Ok(sample))),
-                            Ok(None) => break,
-                            Err(e) => batch.push(joint_sample(Err(e))),
-                        }
-                    }
-                    node.on_joint_states(batch);
-                }
-                update = map_updates.recv().fuse() => {
-                    if let Ok(update) = update {
-                        node.on_map_update(update);
-                    }
-                }
-                warning = sensing_warnings.recv().fuse() => {
-                    if let Ok((kind, text)) = warning {
-                        node.log.throttled(kind, LogLevel::Warn, &text);
-                    }
-                }
-                request = save_requests.select_next_some() => match request {
-                    Ok((id, request)) => match node.on_save(request, !pending_saves.is_empty()) {
-                        Ok((path, map)) => pending_saves.push(save(path, map).map(move |r| (id, r)).boxed()),
-                        Err(busy) => reply(&mut node, "~/save_map", save_map.send_response(id, busy).map_err(|e| format!("{e:?}"))),
-                    },
-                    Err(e) => node.log.throttled("save_request", LogLevel::Warn,
-                        &format!("~/save_map: a request could not be read: {e}")),
-                },
-                saved = pending_saves.select_next_some() => {
-                    let (id, response): (RmwRequestId, SaveMapResponse) = saved;
-                    node.on_saved(&response);
-                    reply(&mut node, "~/save_map", save_map.send_response(id, response).map_err(|e| format!("{e:?}")));
-                }
-                request = clear_requests.select_next_some() => match request {
-                    Ok((id, _)) => {
-                        node.on_clear();
-                        reply(&mut node, "~/clear_map", clear_map.send_response(id, Empty::default()).map_err(|e| format!("{e:?}")));
-                    }
-                    Err(e) => node.log.throttled("clear_request", LogLevel::Warn,
-                        &format!("~/clear_map: a request could not be read: {e}")),
-                },
-                _ = diagnostics_timer.next().fuse() => {
-                    if watch_dds && dds_threads() < dds::DDS_THREADS {
-                        break Err(node.on_dds_failure());
-                    }
-                    node.on_tick();
-                }
-                _ = shutdown.recv().fuse() => break Ok(()),
-            }
-        };
-        // A save in flight finishes (its file whole) and is answered before the node goes.
-        while let Some((id, response)) = pending_saves.next().await {
-            node.on_saved(&response);
-            let _ = save_map.send_response(id, response);
+    loop {
+        if connection.threads.count() == 0 {
+            node.log(
+                LogLevel::Warn,
+                "DDS: RustDDS's threads cannot be found in /proc/self/task: should they end, \
+                the node would not notice",
+            );
         }
-        outcome
-    });
+        match smol::block_on(serve(&mut node, &connection, &channels)) {
+            Exit::Shutdown => break,
+            Exit::DdsEnded => {
+                node.on_dds_failure();
+                match reconnect(&mut node, config, settings, &shutdown) {
+                    Some(rebuilt) => connection = rebuilt,
+                    None => break,
+                }
+            }
+        }
+    }
     node.log(LogLevel::Info, "shutting down");
     if let Some(link) = node.sensing.take() {
         // Closing its command channel ends the sensing thread after the cloud in hand.
         drop(link.commands);
         let _ = link.thread.join();
     }
-    ros_node.stop_spinner();
-    outcome
+    Ok(())
+}
+
+/// A new connection for `node`, tried again every [`DDS_RETRY_PERIOD`] until one is made
+/// (`None`: `shutdown` received meanwhile).
+fn reconnect(
+    node: &mut Node<Publishers>,
+    config: &Config,
+    settings: &NodeSettings,
+    shutdown: &smol::channel::Receiver<()>,
+) -> Option<Connection> {
+    loop {
+        let started = std::time::Instant::now();
+        match connect(config, settings) {
+            Ok(connected) => {
+                node.on_dds_rebuilt(
+                    connected.outputs,
+                    connected.sink,
+                    connected.sensing,
+                    started.elapsed(),
+                );
+                return Some(connected.connection);
+            }
+            Err(e) => {
+                node.log.throttled(
+                    "dds_rebuild",
+                    LogLevel::Error,
+                    &format!(
+                        "DDS: could not rebuild the node's DDS, trying again in {} s: {e}",
+                        DDS_RETRY_PERIOD.as_secs()
+                    ),
+                );
+                let stopped = smol::block_on(async {
+                    futures::select! {
+                        _ = shutdown.recv().fuse() => true,
+                        _ = FutureExt::fuse(smol::Timer::after(DDS_RETRY_PERIOD)) => false,
+                    }
+                });
+                if stopped {
+                    return None;
+                }
+            }
+        }
+    }
+}
+
+/// What the node's loop hears besides DDS.
+struct Channels<'a> {
+    shutdown: &'a smol::channel::Receiver<()>,
+    map_updates: &'a smol::channel::Receiver<MapUpdate>,
+    sensing_warnings: &'a smol::channel::Receiver<(&'static str, String)>,
+    /// What the dependencies log (none if the process had a `log` backend already).
+    dependency_lines: Option<&'a DependencyLines>,
+}
+
+/// The node's loop on `connection`: waits for the next event and hands it to `node`, until
+/// `shutdown` or the end of the connection's DDS threads.
+async fn serve(
+    node: &mut Node<Publishers>,
+    connection: &Connection,
+    channels: &Channels<'_>,
+) -> Exit {
+    let Connection {
+        joint_states,
+        save_map,
+        clear_map,
+        threads,
+        ..
+    } = connection;
+    let reply = |node: &mut Node<Publishers>, service: &str, sent: Result<(), String>| {
+        if let Err(e) = sent {
+            node.log(LogLevel::Warn, &format!("{service}: could not reply: {e}"));
+        }
+    };
+    let mut joint_stream = std::pin::pin!(joint_states.async_stream());
+    let mut save_requests = std::pin::pin!(save_map.receive_request_stream());
+    let mut clear_requests = std::pin::pin!(clear_map.receive_request_stream());
+    let mut diagnostics_timer = smol::Timer::interval(Duration::from_secs(1));
+    let mut watch_timer = smol::Timer::interval(DDS_WATCH_PERIOD);
+    let mut pending_saves = FuturesUnordered::new();
+    // (A channel that never closes nor brings a line, where the process had a backend already.)
+    let (_open, no_lines) = smol::channel::bounded::<DependencyLine>(1);
+    let dependency_lines = channels.dependency_lines.map_or(&no_lines, |d| &d.lines);
+    let exit = loop {
+        futures::select! {
+            first = joint_stream.select_next_some() => {
+                let mut batch = vec![joint_sample(first)];
+                while batch.len() < MAX_BATCH {
+                    match joint_states.take() {
+                        Ok(Some(sample)) => batch.push(joint_sample::<ros2_client::ReadError>(Ok(sample))),
+                        Ok(None) => break,
+                        Err(e) => batch.push(joint_sample(Err(e))),
+                    }
+                }
+                node.on_joint_states(batch);
+            }
+            update = channels.map_updates.recv().fuse() => {
+                if let Ok(update) = update {
+                    node.on_map_update(update);
+                }
+            }
+            warning = channels.sensing_warnings.recv().fuse() => {
+                if let Ok((kind, text)) = warning {
+                    node.log.throttled(kind, LogLevel::Warn, &text);
+                }
+            }
+            request = save_requests.select_next_some() => match request {
+                Ok((id, request)) => match node.on_save(request, !pending_saves.is_empty()) {
+                    Ok((path, map)) => pending_saves.push(save(path, map).map(move |r| (id, r)).boxed()),
+                    Err(busy) => reply(node, "~/save_map", save_map.send_response(id, busy).map_err(|e| format!("{e:?}"))),
+                },
+                Err(e) => node.log.throttled("save_request", LogLevel::Warn,
+                    &format!("~/save_map: a request could not be read: {e}")),
+            },
+            saved = pending_saves.select_next_some() => {
+                let (id, response): (RmwRequestId, SaveMapResponse) = saved;
+                node.on_saved(&response);
+                reply(node, "~/save_map", save_map.send_response(id, response).map_err(|e| format!("{e:?}")));
+            }
+            request = clear_requests.select_next_some() => match request {
+                Ok((id, _)) => {
+                    node.on_clear();
+                    reply(node, "~/clear_map", clear_map.send_response(id, Empty::default()).map_err(|e| format!("{e:?}")));
+                }
+                Err(e) => node.log.throttled("clear_request", LogLevel::Warn,
+                    &format!("~/clear_map: a request could not be read: {e}")),
+            },
+            line = dependency_lines.recv().fuse() => {
+                if let (Ok(line), Some(lines)) = (line, channels.dependency_lines) {
+                    let dropped = lines.dropped.swap(0, std::sync::atomic::Ordering::Relaxed);
+                    node.on_dependency_log(line, dropped);
+                }
+            }
+            _ = watch_timer.next().fuse() => {
+                if threads.one_ended() {
+                    break Exit::DdsEnded;
+                }
+            }
+            _ = diagnostics_timer.next().fuse() => node.on_tick(),
+            _ = channels.shutdown.recv().fuse() => break Exit::Shutdown,
+        }
+    };
+    // A save in flight finishes (its file whole) and is answered, where DDS still can, before
+    // the node goes on.
+    while let Some((id, response)) = pending_saves.next().await {
+        node.on_saved(&response);
+        let _ = save_map.send_response(id, response);
+    }
+    exit
 }
 
 /// A joint state from the subscription, as the node's handler takes it.

@@ -5,7 +5,7 @@
 //! reason. ros2-client's own parameter services cannot say read-only, a description or a range,
 //! and always use Fast DDS's request/reply mapping; these are served in the node's mapping.
 
-use futures::StreamExt;
+use futures::{FutureExt, StreamExt};
 use ros2_client::dds::Server;
 use ros2_client::{Message, ServiceMapping};
 
@@ -295,16 +295,23 @@ impl ParameterServers {
         })
     }
 
-    /// Answers every request with `table`, until the node's DDS goes.
-    pub(crate) async fn serve(self, table: ParameterTable) {
-        futures::join!(
-            answer(&self.list, |q| table.list(q)),
-            answer(&self.get, |q| table.get(q)),
-            answer(&self.types, |q| table.types(q)),
-            answer(&self.describe, |q| table.describe(q)),
-            answer(&self.set, |q| table.set(q)),
-            answer(&self.set_atomically, |q| table.set_atomically(q)),
-        );
+    /// Answers every request with `table`, until `stop` receives or its sender is dropped (the
+    /// node rebuilds its DDS, or stops).
+    pub(crate) async fn serve(self, table: ParameterTable, stop: smol::channel::Receiver<()>) {
+        let answers = async {
+            futures::join!(
+                answer(&self.list, |q| table.list(q)),
+                answer(&self.get, |q| table.get(q)),
+                answer(&self.types, |q| table.types(q)),
+                answer(&self.describe, |q| table.describe(q)),
+                answer(&self.set, |q| table.set(q)),
+                answer(&self.set_atomically, |q| table.set_atomically(q)),
+            )
+        };
+        futures::select! {
+            _ = answers.fuse() => {}
+            _ = stop.recv().fuse() => {}
+        }
     }
 }
 

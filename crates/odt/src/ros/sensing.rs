@@ -25,6 +25,8 @@ const MAX_TAKEN: usize = 64;
 pub enum Command {
     /// Forget every cell; later updates carry this generation.
     Clear { generation: u64 },
+    /// The node rebuilt its DDS: go on with these endpoints (the map and the state kept).
+    Reconnect(Box<Endpoints>),
 }
 
 /// A new map for the loop.
@@ -42,6 +44,15 @@ pub struct Endpoints {
     pub tf: Subscription<TFMessage>,
     pub tf_static: Subscription<TFMessage>,
     pub occupied_voxels: Publisher<PointCloud2>,
+}
+
+/// What the sensing loop keeps across endpoints.
+#[derive(Default)]
+struct LoopState {
+    /// The loop's clear count the map is at.
+    generation: u64,
+    last_voxels: Option<Instant>,
+    voxels_due: bool,
 }
 
 /// What the sensing thread needs besides its endpoints.
@@ -94,112 +105,118 @@ impl Sensing {
                 ),
             });
         }
+        let mut state = LoopState::default();
+        let mut endpoints = endpoints;
+        while let Some(next) = smol::block_on(self.serve(endpoints, &mut state)) {
+            endpoints = next;
+        }
+    }
+
+    /// Integrates what `endpoints` bring until the loop's end of the command channel closes
+    /// (`None`) or the loop hands over new endpoints.
+    async fn serve(&mut self, endpoints: Endpoints, state: &mut LoopState) -> Option<Endpoints> {
         let Endpoints {
             clouds,
             tf,
             tf_static,
             occupied_voxels,
         } = endpoints;
-        let mut generation = 0;
-        let mut last_voxels: Option<Instant> = None;
-        let mut voxels_due = false;
         let voxel_period = (self.occupied_voxels_rate > 0.0)
             .then(|| Duration::from_secs_f64((1.0 / self.occupied_voxels_rate).min(1e6)));
-        smol::block_on(async {
-            let mut cloud_stream = stream::select_all(clouds.iter().map(|(topic, sub)| {
-                sub.async_stream()
-                    .map(move |sample| (topic.clone(), sample))
-                    .boxed()
-            }));
-            let mut tf_stream = std::pin::pin!(tf.async_stream());
-            let mut static_stream = std::pin::pin!(tf_static.async_stream());
-            let mut tick = smol::Timer::interval(Duration::from_millis(10));
-            loop {
-                let mut integrate_now = false;
-                futures::select! {
-                    sample = cloud_stream.select_next_some() => {
-                        let (topic, sample) = sample;
-                        let now = self.clock.now();
-                        match sample {
-                            Ok((cloud, _)) => {
-                                // Superseded clouds are counted, not told: conflation is normal.
-                                let _ = self.updater.cloud(&topic, cloud, now);
-                                // Whatever else waits on the topics, the newest wins; an
-                                // undecodable one is counted and told, and the rest still taken.
-                                for (topic, sub) in &clouds {
-                                    for _ in 0..MAX_TAKEN {
-                                        match sub.take() {
-                                            Ok(Some((cloud, _))) => {
-                                                let _ = self.updater.cloud(topic, cloud, now);
-                                            }
-                                            Ok(None) => break,
-                                            Err(e) => {
-                                                let remark = self
-                                                    .updater
-                                                    .undecodable(topic, &e.to_string());
-                                                self.warn(remark);
-                                            }
+        let mut cloud_stream = stream::select_all(clouds.iter().map(|(topic, sub)| {
+            sub.async_stream()
+                .map(move |sample| (topic.clone(), sample))
+                .boxed()
+        }));
+        let mut tf_stream = std::pin::pin!(tf.async_stream());
+        let mut static_stream = std::pin::pin!(tf_static.async_stream());
+        let mut tick = smol::Timer::interval(Duration::from_millis(10));
+        loop {
+            let mut integrate_now = false;
+            futures::select! {
+                sample = cloud_stream.select_next_some() => {
+                    let (topic, sample) = sample;
+                    let now = self.clock.now();
+                    match sample {
+                        Ok((cloud, _)) => {
+                            // Superseded clouds are counted, not told: conflation is normal.
+                            let _ = self.updater.cloud(&topic, cloud, now);
+                            // Whatever else waits on the topics, the newest wins; an
+                            // undecodable one is counted and told, and the rest still taken.
+                            for (topic, sub) in &clouds {
+                                for _ in 0..MAX_TAKEN {
+                                    match sub.take() {
+                                        Ok(Some((cloud, _))) => {
+                                            let _ = self.updater.cloud(topic, cloud, now);
+                                        }
+                                        Ok(None) => break,
+                                        Err(e) => {
+                                            let remark = self
+                                                .updater
+                                                .undecodable(topic, &e.to_string());
+                                            self.warn(remark);
                                         }
                                     }
                                 }
-                                integrate_now = true;
                             }
-                            Err(e) => {
-                                let remark = self.updater.undecodable(&topic, &e.to_string());
-                                self.warn(remark);
-                            }
+                            integrate_now = true;
                         }
-                    }
-                    message = tf_stream.select_next_some() => {
-                        integrate_now = self.on_transforms(message.map(|(m, _)| m), false);
-                    }
-                    message = static_stream.select_next_some() => {
-                        integrate_now = self.on_transforms(message.map(|(m, _)| m), true);
-                    }
-                    command = self.commands.recv().fuse() => match command {
-                        Ok(Command::Clear { generation: g }) => {
-                            generation = g;
-                            self.updater.clear();
-                            voxels_due = true;
-                        }
-                        Err(_) => break,
-                    },
-                    _ = tick.next().fuse() => integrate_now = true,
-                }
-                if integrate_now {
-                    if let Some(outcome) = self.integrate(self.clock.now()) {
-                        match outcome {
-                            Integration::Inserted { arrived_ns, .. } => {
-                                voxels_due = true;
-                                let update = MapUpdate {
-                                    map: Arc::new(self.snapshot()),
-                                    generation,
-                                    cloud_arrived_ns: arrived_ns,
-                                };
-                                // The loop takes the newest; an older one not yet taken goes.
-                                let _ = self.updates.force_send(update);
-                            }
-                            Integration::Wait => {}
-                            Integration::Skipped { remark, .. } => self.warn(remark),
+                        Err(e) => {
+                            let remark = self.updater.undecodable(&topic, &e.to_string());
+                            self.warn(remark);
                         }
                     }
                 }
-                self.share_stats();
-                if voxels_due
-                    && voxel_period.is_some_and(|p| last_voxels.is_none_or(|t| t.elapsed() >= p))
-                {
-                    voxels_due = false;
-                    last_voxels = Some(Instant::now());
-                    let message = voxel_cloud(self.updater.map(), &self.world_frame);
-                    if let Err(e) = occupied_voxels.publish(message) {
-                        self.warn(Remark {
-                            kind: "occupied_voxels",
-                            text: format!("occupied_voxels: could not publish: {e}"),
-                        });
+                message = tf_stream.select_next_some() => {
+                    integrate_now = self.on_transforms(message.map(|(m, _)| m), false);
+                }
+                message = static_stream.select_next_some() => {
+                    integrate_now = self.on_transforms(message.map(|(m, _)| m), true);
+                }
+                command = self.commands.recv().fuse() => match command {
+                    Ok(Command::Clear { generation }) => {
+                        state.generation = generation;
+                        self.updater.clear();
+                        state.voxels_due = true;
+                    }
+                    Ok(Command::Reconnect(endpoints)) => return Some(*endpoints),
+                    Err(_) => return None,
+                },
+                _ = tick.next().fuse() => integrate_now = true,
+            }
+            if integrate_now {
+                if let Some(outcome) = self.integrate(self.clock.now()) {
+                    match outcome {
+                        Integration::Inserted { arrived_ns, .. } => {
+                            state.voxels_due = true;
+                            let update = MapUpdate {
+                                map: Arc::new(self.snapshot()),
+                                generation: state.generation,
+                                cloud_arrived_ns: arrived_ns,
+                            };
+                            // The loop takes the newest; an older one not yet taken goes.
+                            let _ = self.updates.force_send(update);
+                        }
+                        Integration::Wait => {}
+                        Integration::Skipped { remark, .. } => self.warn(remark),
                     }
                 }
             }
-        });
+            self.share_stats();
+            if state.voxels_due
+                && voxel_period.is_some_and(|p| state.last_voxels.is_none_or(|t| t.elapsed() >= p))
+            {
+                state.voxels_due = false;
+                state.last_voxels = Some(Instant::now());
+                let message = voxel_cloud(self.updater.map(), &self.world_frame);
+                if let Err(e) = occupied_voxels.publish(message) {
+                    self.warn(Remark {
+                        kind: "occupied_voxels",
+                        text: format!("occupied_voxels: could not publish: {e}"),
+                    });
+                }
+            }
+        }
     }
 
     fn integrate(&mut self, now: Now) -> Option<Integration> {
