@@ -126,6 +126,12 @@
       occupied_voxels_rate: 1.0
       # Threads that integrate a cloud (the other cores stay with the distances). Default 1, >= 1.
       threads: 1
+      # A sensor that moved further than this between two clouds of a topic (by the transforms at their stamps) is
+      # warned about; the cloud is still inserted where its transform puts it. Default 1.0 m, >= 0.
+      max_transform_jump: 1.0
+      # No cloud integrated for longer than this (the map is that old: the clouds stopped, or none can be placed) is a
+      # WARN on /diagnostics and in the log. Default 2.0 s, > 0.
+      max_map_age: 2.0
     # Separation distances a verified motion must keep (`odt replay`, the demo's table), the ISO/TS 15066 speed and
     # separation idea with fixed distances: 0 <= stop_distance <= warning_distance <= distance.max_distance.
     safety:

@@ -2,6 +2,7 @@
 publishes joint states, collects what the node publishes, calls its save_map service, reads its diagnostics.
 Used by the node tests and the latency benchmark; every user runs inside tests/netns-run (ros_wire refuses
 DDS anywhere else)."""
+import itertools
 import os
 import pathlib
 import signal
@@ -76,16 +77,18 @@ class Client:
         self.taken = []
         self.sent = 0  # joint states written, every one (a question asked again counts again)
         self._answered = False
-        self._stamp = 0
 
     def wait_for_node(self, timeout=TIMEOUT):
         w.wait_matched(self.joint_writer, timeout)
         w.wait_matched(self.distance_reader, timeout)
 
+    # Shared by every client of the process: the node drops a joint state stamped before the newest of its joints.
+    _stamps = itertools.count(1)
+
     def next_stamp(self):
-        """A stamp no earlier message used: (sec, nanosec)."""
-        self._stamp += 1
-        return w.Time(sec=1_000 + self._stamp, nanosec=self._stamp * 1_000)
+        """A stamp no earlier message of this process used: (sec, nanosec)."""
+        stamp = next(Client._stamps)
+        return w.Time(sec=1_000 + stamp, nanosec=stamp * 1_000)
 
     def send(self, names, positions, stamp=None, velocity=(), effort=()):
         stamp = stamp or self.next_stamp()

@@ -101,6 +101,7 @@ def sensor(odt_bin, tmp_path):
         n = OdtNode(odt_bin, tmp_path / f"node{len(started)}.log", params_file=params,
                     env={"ROS_DOMAIN_ID": str(domain)})
         s = Sensor(w.Dds(domain_id=domain))
+        s.node_output = n.output
         started.append((n, s))
         return s
 
@@ -295,6 +296,27 @@ def test_bad_clouds_are_dropped_and_counted_and_distances_go_on(sensor, tmp_path
     assert w.take_until(sensor.client.distance_reader, lambda got: len(got) > 0)
 
 
+def test_a_100_mb_cloud_is_received_whole_and_dropped_beyond_max_points_and_distances_go_on(sensor, tmp_path):
+    """100 MB on the wire (6.25 million points of 16 bytes, more than the shipped clouds.max_points of 5 million):
+    reassembled by DDS, dropped and counted by the node, which answers joint states all along."""
+    sensor = sensor(write_params(tmp_path / "p.yaml", wait=0.2))
+    sensor.tf_static.write(cr.tf_message([("world", "camera", now_stamp(), (0.0, 0.0, 0.0), IDENTITY)]))
+    points = 6_250_000
+    big = cr.pointcloud2(np.zeros((1, 3)), header=w.Header(stamp=now_stamp(), frame_id="camera"))
+    big.width, big.point_step = points, 16
+    big.row_step = points * 16
+    big.data = bytes(points * 16)
+    assert len(big.data) == 100_000_000
+    sensor.clouds.write(big)
+    values = sensor.counters(lambda v: v.get("clouds_dropped") == "1")
+    assert values["clouds_integrated"] == "0" and values["clouds_received"] == "1"
+    # Joint states were answered while it arrived and after.
+    before = int(values["distances_published"])
+    values = sensor.counters(lambda v: int(v["distances_published"]) > before + 10)
+    assert values["joint_states_dropped"] == "0"
+    assert sensor.publish(wall(1.5, -0.3, 0.3, 0.0, 0.6), now_stamp()).map_revision == 2
+
+
 def test_a_cloud_without_its_transform_waits_then_is_skipped(sensor, tmp_path):
     sensor = sensor(write_params(tmp_path / "p.yaml"))
     stamp = now_stamp()
@@ -309,6 +331,50 @@ def test_a_cloud_without_its_transform_waits_then_is_skipped(sensor, tmp_path):
     sensor.tf_static.write(cr.tf_message([("world", "camera", second, (0.0, 0.0, 0.0), IDENTITY)]))
     values = sensor.counters(lambda v: v.get("clouds_integrated") == "1")
     assert math.isfinite(float(values["last_cloud_integration_s"]))
+
+
+def test_when_clouds_stop_the_map_ages_and_past_max_map_age_a_warning_says_so(sensor, tmp_path):
+    sensor = sensor(write_params(tmp_path / "p.yaml", extra="      max_map_age: 1.0\n"))
+    sensor.tf_static.write(cr.tf_message([("world", "camera", now_stamp(), (0.0, 0.0, 0.0), IDENTITY)]))
+    stale = "no cloud integrated for longer than clouds.max_map_age (1 s)"
+
+    def status_where(predicate):
+        reports = w.take_until(sensor.diagnostics, lambda s: any(predicate(d.status[0]) for d in s), timeout=TIMEOUT)
+        return next(d.status[0] for d in reports if predicate(d.status[0]))
+
+    sensor.publish(wall(1.5, -0.3, 0.3, 0.0, 0.6), now_stamp())
+    fresh = status_where(lambda st: diagnostics_values(st)["clouds_integrated"] == "1")
+    # The clouds stop: the map ages report by report, and past clouds.max_map_age the status is a WARN.
+    old = status_where(lambda st: stale in st.message)
+    assert old.level == w.DiagnosticStatus.WARN
+    assert float(diagnostics_values(old)["map_age_s"]) > 1.0 > float(diagnostics_values(fresh)["map_age_s"])
+    # The distances go on meanwhile: a cylinder's distance does not wait for clouds.
+    assert diagnostics_values(old)["distances_in_last_period"] != "0"
+    # A cloud again: the map is fresh, the warning gone.
+    sensor.publish(wall(1.4, -0.3, 0.3, 0.0, 0.6), now_stamp())
+    again = status_where(lambda st: diagnostics_values(st)["clouds_integrated"] == "2")
+    assert stale not in again.message and float(diagnostics_values(again)["map_age_s"]) < 1.0
+
+
+def test_a_transform_that_jumps_is_used_as_given_and_warned_about(sensor, tmp_path):
+    """The sensor's transform jumps 2 m between two clouds (a bad calibration pushed, a robot-mounted camera's
+    chain broken): the map follows the transform as given, and the jump, past clouds.max_transform_jump, is
+    warned about and counted."""
+    sensor = sensor(write_params(tmp_path / "p.yaml", extra="      max_transform_jump: 0.5\n"))
+    box = wall(0.0, -0.2, 0.2, 0.0, 0.4)  # in the camera's frame: a patch 1 m in front along x, below
+    for k, x in enumerate([2.0, 2.3, 4.3]):
+        stamp = now_stamp()
+        sensor.tf.write(cr.tf_message([("world", "camera", stamp, (x, 0.0, 1.0), HALF_TURN_Z)]))
+        sensor.publish(box + np.array([1.0, 0.0, -1.0]), stamp)
+        voxels, _ = occupied_voxels_from_bt(save(sensor.dds, tmp_path / f"map{k}.bt"))
+        # The patch lands where this cloud's transform puts it (1 m in front of the camera, turned about z).
+        assert np.any(np.abs(voxels[:, 0] - (x - 1.0)) < 0.05), (x, sorted(set(np.round(voxels[:, 0], 2))))
+    values = sensor.counters(lambda v: v.get("clouds_integrated") == "3")
+    # 0.3 m is within the bound; 2 m is not.
+    assert values["transform_jumps"] == "1"
+    # The warning is the node's own line, naming the topic and the frame.
+    log = sensor.node_output()
+    assert f"{CLOUD_TOPIC}: the sensor ('camera') moved 2.000 m between two clouds" in log, log
 
 
 def voxel_grid(points, leaf):

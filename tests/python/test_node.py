@@ -20,8 +20,8 @@ import pytest
 import ros_wire as w
 from distance_checks import SHIPPED_MARGIN, WORLD_FRAME, DistanceCheck, check_distances, point
 from distance_reference import cylinder_world_poses, occupied_voxels_from_bt, read_octree
-from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, Client, OdtNode,
-                          diagnostics_values, save_map, wait_until)
+from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, Client,
+                          LoggedProcess, OdtNode, diagnostics_values, save_map, wait_until)
 
 
 @pytest.fixture
@@ -487,6 +487,163 @@ def test_a_peer_that_vanishes_mid_call_leaves_the_node_answering(nodes, dds, tmp
     assert node.running() and "could not publish" not in node.output(), node.output()
 
 
+def test_joint_states_stamped_back_are_dropped_until_their_clock_is_accepted(nodes, dds):
+    """A restarted publisher or a replayed clock: joint states older than the newest are dropped and counted;
+    after node.joint_state_timeout of nothing but older ones the node accepts their clock and says so."""
+    node = nodes(ros_args=["-p", "node.joint_state_timeout:=1.0"])
+    client = Client(dds)
+    client.wait_for_node()
+    diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=1000)
+    newest = client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    older = []
+    # A clock 500 s behind, ticking forward: dropped at first, then taken.
+    for k in range(60):
+        older.append(client.send(SHIPPED_JOINTS, [0.01] * 6,
+                                 stamp=w.Time(sec=newest.header.stamp.sec - 500, nanosec=k * 1_000)))
+        time.sleep(0.05)
+    client.answer(older[-1])
+    client.drain()
+    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in client.taken}
+    keys = [(s.sec, s.nanosec) for s in older]
+    taken = [key in answered for key in keys]
+    # Dropped, then (once only older ones came for the timeout) every one answered: one switch, never back.
+    first = taken.index(True)
+    assert first > 0 and all(taken[first:]), taken
+    assert "only older joint states came: their clock is accepted from now on" in node.output()
+    assert "before the newest joint state of its joints" in node.output()
+    w.wait_matched(diagnostics)
+    reports = w.take_until(diagnostics, lambda s: any(
+        int(diagnostics_values(d.status[0])["joint_states_older"]) >= first for d in s))
+    values = diagnostics_values(reports[-1].status[0])
+    assert int(values["joint_states_older"]) == first
+    assert int(values["joint_states_dropped"]) == first
+
+
+# The node in a mount namespace of its own (`unshare -m`), with a full 1 MiB tmpfs and a read-only one, each
+# holding an old map, and a directory named like a map file. The test sees its files at /proc/PID/root.
+FAULTY_DISKS = """
+set -e
+cd "$1"; shift
+mkdir -p full ro dir.bt
+mount -t tmpfs -o size=1m tmpfs full
+cp old.bt full/map.bt
+dd if=/dev/zero of=full/filler bs=4k 2>/dev/null || true   # until the disk is full
+mount -t tmpfs -o size=1m tmpfs ro
+cp old.bt ro/map.bt
+mount -o remount,ro ro
+exec "$@"
+"""
+
+
+def test_save_map_to_a_full_disk_a_read_only_one_or_a_directory_fails_and_keeps_the_old_file(odt_bin, dds, tmp_path):
+    (tmp_path / "old.bt").write_bytes(b"an old map, to be kept\n" * 100)
+    old = (tmp_path / "old.bt").read_bytes()
+    node = LoggedProcess(["unshare", "-m", "sh", "-c", FAULTY_DISKS, "faulty-disks", tmp_path,
+                          odt_bin, "run", "--params-file", SHIPPED_PARAMS,
+                          "--ros-args", "-p", "node.service_mapping:=cyclonedds"], tmp_path / "node.log")
+    try:
+        Client(dds).wait_for_node()
+        seen = pathlib.Path(f"/proc/{node.proc.pid}/root") / str(tmp_path).lstrip("/")
+        for target, cause in [("full/map.bt", "No space left on device"), ("ro/map.bt", "Read-only file system"),
+                              ("dir.bt", "directory")]:
+            reply = save_map(dds, "/odt/save_map", tmp_path / target)
+            assert not reply.success, target
+            assert str(tmp_path / target) in reply.message and cause in reply.message, reply.message
+            if target.endswith("map.bt"):
+                assert (seen / target).read_bytes() == old, target
+            else:
+                assert (seen / target).is_dir()
+            # Nothing half-written is left beside it.
+            assert not [p.name for p in (seen / target).parent.iterdir() if p.name.endswith(".partial")], target
+        # A good path still saves.
+        reply = save_map(dds, "/odt/save_map", tmp_path / "good.bt")
+        assert reply.success, reply.message
+        assert len(occupied_voxels_from_bt(seen / "good.bt")[0]) > 1000
+    finally:
+        assert node.stop() == 0, node.output()
+
+
+MAX_JOINT_NAMES = 10_000  # docs/node.md: "A joint state may name at most 10,000 joints"
+
+
+def test_a_joint_state_of_the_most_names_allowed_is_answered_and_one_more_is_dropped(nodes, dds):
+    node = nodes()
+    client = Client(dds)
+    client.wait_for_node()
+    client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    others = [f"other_robot_joint_{k}" for k in range(MAX_JOINT_NAMES - len(SHIPPED_JOINTS))]
+    names = [*SHIPPED_JOINTS, *others]
+    answer = client.ask(names, [0.01] * len(names))
+    assert all(c.status != w.CylinderDistance.NO_POSE for c in answer.cylinders)
+    too_many = client.send([*names, "one_more"], [0.02] * (len(names) + 1))
+    last = client.send(SHIPPED_JOINTS, [0.03] * 6)
+    client.answer(last)
+    assert too_many not in [m.header.stamp for m in client.taken]
+    wait_until(lambda: f"{MAX_JOINT_NAMES + 1} names, more than the {MAX_JOINT_NAMES}" in node.output())
+
+
+SUBSCRIBERS = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+import ros_wire as w
+# Each on a participant of its own, all at once.
+readers = [w.reader(w.Dds(), w.topic_name("/distances"), w.DistanceArray, depth=10) for _ in range(int(sys.argv[2]))]
+for r in readers:
+    w.wait_matched(r, timeout=30, settle=0)
+print("matched", flush=True)
+time.sleep(600)
+"""
+
+ASKING_CLIENT = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import ros_wire as w
+from node_harness import Client
+client = Client(w.Dds())
+client.wait_for_node()
+for k in range(5):
+    client.ask({joints!r}, [0.01 * k] * 6)
+print("answered", flush=True)
+"""
+
+
+def test_twenty_subscribers_at_once_one_frozen_and_clients_that_come_and_go(nodes, dds):
+    """20 subscribers of `distances` join at once; one more is frozen (SIGSTOP: it never reads nor acknowledges
+    again); clients come, ask, and go (their participants deleted) and new ones come: every question is
+    answered, and nothing is held up."""
+    node = nodes()
+    here = str(pathlib.Path(__file__).parent)
+
+    def subscribers(n):
+        proc = subprocess.Popen([sys.executable, "-c", SUBSCRIBERS, here, str(n)], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "matched"
+        return proc
+
+    many, frozen = subscribers(20), subscribers(1)
+    try:
+        frozen.send_signal(signal.SIGSTOP)
+        client = Client(dds)
+        client.wait_for_node()
+        for k in range(300):
+            client.ask(SHIPPED_JOINTS, [0.001 * k] * 6)
+        for _ in range(3):  # a client's participant deleted, a new one in its place
+            asked = subprocess.run([sys.executable, "-c", ASKING_CLIENT.format(joints=list(SHIPPED_JOINTS)), here],
+                                   capture_output=True, text=True, timeout=120)
+            assert asked.returncode == 0 and "answered" in asked.stdout, asked.stderr
+        client.ask(SHIPPED_JOINTS, [0.0] * 6)
+        diagnostics = w.reader(dds, w.topic_name("/diagnostics"), w.DiagnosticArray, depth=10)
+        w.wait_matched(diagnostics)
+        values = diagnostics_values(w.take_until(diagnostics, lambda s: len(s) > 0)[-1].status[0])
+        # The frozen one's window never made a publication fail (which would fail it for every subscriber).
+        assert values["distances_not_sent"] == "0", values
+        assert node.running()
+    finally:
+        frozen.kill()
+        many.kill()
+        frozen.wait()
+        many.wait()
+
+
 def test_diagnostics_warn_without_joint_states_and_are_ok_while_they_flow(nodes, dds):
     nodes(ros_args=["-p", "node.joint_state_timeout:=1.0"])
     client = Client(dds)
@@ -514,9 +671,21 @@ def test_diagnostics_warn_without_joint_states_and_are_ok_while_they_flow(nodes,
     finally:
         stop.set()
         publisher.join()
+    client.drain()
+    last_sent = client.next_stamp()  # (a stamp later than every one sent)
     late = w.take_until(diagnostics, lambda s: any("no joint state for" in d.status[0].message for d in s))
     status = next(d.status[0] for d in late if "no joint state for" in d.status[0].message)
     assert status.level == w.DiagnosticStatus.WARN and float(diagnostics_values(status)["joint_state_age_s"]) > 1.0
+    # The distances stopped with the joint states: none was invented meanwhile (each answers one sent).
+    silent = client.drain()
+    assert all((m.header.stamp.sec, m.header.stamp.nanosec) < (last_sent.sec, last_sent.nanosec) for m in silent)
+    published = int(diagnostics_values(status)["distances_published"])
+    assert int(diagnostics_values(status)["distances_in_last_period"]) == 0
+    # They resume: answered, and the status is OK again.
+    client.ask(SHIPPED_JOINTS, [0.1] * 6)
+    again = w.take_until(diagnostics, lambda s: any(d.status[0].level == w.DiagnosticStatus.OK for d in s))
+    ok = next(d.status[0] for d in again if d.status[0].level == w.DiagnosticStatus.OK)
+    assert int(diagnostics_values(ok)["distances_published"]) > published
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
@@ -539,8 +708,14 @@ def test_clean_shutdown_on_signals(nodes, dds, sig):
     ([], {"ROS_DOMAIN_ID": "domain-seven"}, "ROS_DOMAIN_ID"),
     ([], {"ROS_LOCALHOST_ONLY": "yes"}, "ROS_LOCALHOST_ONLY"),
     ([], {"ROS_AUTOMATIC_DISCOVERY_RANGE": "GALAXY"}, "ROS_AUTOMATIC_DISCOVERY_RANGE"),
+    (["-p", "map.file:=/nonexistent/cell.bt"], {}, "/nonexistent/cell.bt"),
+    (["-p", "map.file:={corrupt}"], {}, "{corrupt}"),  # a .bt cut short (its header says more than it holds)
 ])
 def test_bad_start_up_input_is_a_clear_error(odt_bin, tmp_path, ros_args, env, words):
+    corrupt = tmp_path / "corrupt.bt"
+    corrupt.write_bytes(b"# Octomap OcTree binary file\nid OcTree\nsize 5000\nres 0.05\ndata\n" + b"\x03\xff" * 7)
+    ros_args = [a.format(corrupt=corrupt) for a in ros_args]
+    words = words.format(corrupt=corrupt)
     node = OdtNode(odt_bin, tmp_path / "node.log", ros_args=ros_args, env=env)
     wait_until(lambda: not node.running())
     assert node.proc.returncode == 1

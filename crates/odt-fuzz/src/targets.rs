@@ -83,6 +83,7 @@ fn tracker(f: &Fixtures, robot: RobotModel) -> Tracker {
         f.map.clone(),
         &f.config.map,
         f.config.distance,
+        f.config.node.joint_state_timeout,
         SystemClock::default().now(),
     )
 }
@@ -123,6 +124,7 @@ fn distances_of(f: &Fixtures, robot: RobotModel, named: &[(String, f64)]) {
         positions: &positions,
         velocities: &[],
         efforts: &[],
+        stamp_ns: 0,
     };
     if tracker
         .joint_state(&input, SystemClock::default().now())

@@ -3,6 +3,7 @@
 //! only with them, never with a guess; a newer cloud supersedes one still waiting (the newest
 //! wins, the other counted). The node's sensing thread and the replay both drive [`MapUpdater`].
 
+use std::collections::HashMap;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -31,6 +32,9 @@ pub struct CloudPolicy {
     pub max_points: u64,
     /// A stamp further than this from the clock is dropped, s.
     pub max_stamp_offset: f64,
+    /// A sensor origin that moved further than this between two clouds of a topic is warned
+    /// about (the transform is used as given), m.
+    pub max_transform_jump: f64,
 }
 
 /// A depth cloud as it arrived: decoded only when its turn comes (most clouds of a fast sensor
@@ -111,6 +115,9 @@ pub struct CloudStats {
     /// Rays of integrated clouds whose free cells were skipped (no direction in single
     /// precision: OctoMap's walk never ends on them).
     pub degenerate_rays: u64,
+    /// Integrated clouds whose sensor origin moved more than `max_transform_jump` since the
+    /// topic's cloud before.
+    pub transform_jumps: u64,
 }
 
 /// Something to tell about a cloud or a transform: its kind (for throttling) and its text.
@@ -145,6 +152,10 @@ pub enum Integration {
         /// Rays whose free cells were skipped: no direction in single precision (see
         /// [`crate::map::InsertionReport::degenerate_rays`]).
         degenerate_rays: usize,
+        /// Where the sensor was (the rays' origin), world frame, m.
+        origin: Point3<f64>,
+        /// Something to tell although it was inserted (its sensor jumped).
+        remark: Option<Remark>,
     },
     /// Not yet: its transform or joint state may still come.
     Wait,
@@ -255,6 +266,8 @@ impl CloudIntegrator {
                 points: to_insert.len(),
                 arrived_ns,
                 degenerate_rays: report.degenerate_rays,
+                origin: Point3::from(world_from_sensor.translation.vector),
+                remark: None,
             },
             Err(e) => skipped(
                 SkipReason::Dropped,
@@ -263,6 +276,12 @@ impl CloudIntegrator {
             ),
         }
     }
+}
+
+/// Where a topic's last integrated cloud was taken.
+struct Taken {
+    origin: Point3<f64>,
+    stamp_ns: i64,
 }
 
 /// A cloud waiting for its transform or joint state.
@@ -281,6 +300,8 @@ pub struct MapUpdater<C> {
     transforms: TransformBuffer,
     pending: Option<Pending<C>>,
     stats: CloudStats,
+    /// Per topic, its last integrated cloud (the clouds' topics are the configuration's).
+    last_taken: HashMap<String, Taken>,
 }
 
 impl<C: DepthCloud> MapUpdater<C> {
@@ -292,6 +313,7 @@ impl<C: DepthCloud> MapUpdater<C> {
             transforms: TransformBuffer::default(),
             pending: None,
             stats: CloudStats::default(),
+            last_taken: HashMap::new(),
         }
     }
 
@@ -375,9 +397,10 @@ impl<C: DepthCloud> MapUpdater<C> {
     ) -> Option<Integration> {
         let waiting = self.pending.take()?;
         let started = Instant::now();
+        let stamp_ns = waiting.cloud.stamp_ns();
         let waited =
             now.steady_ns.saturating_sub(waiting.arrived_ns) as f64 * 1e-9 > self.policy().wait;
-        let outcome = self.integrator.integrate(
+        let mut outcome = self.integrator.integrate(
             &mut self.map,
             &waiting.cloud,
             &waiting.topic,
@@ -389,12 +412,38 @@ impl<C: DepthCloud> MapUpdater<C> {
                 joints,
             },
         );
-        match &outcome {
+        match &mut outcome {
             Integration::Inserted {
                 points,
                 degenerate_rays,
+                origin,
+                remark,
                 ..
             } => {
+                let taken = Taken {
+                    origin: *origin,
+                    stamp_ns,
+                };
+                if let Some(before) = self.last_taken.insert(waiting.topic.clone(), taken) {
+                    let moved = (*origin - before.origin).norm();
+                    let max = self.integrator.policy.max_transform_jump;
+                    if moved > max {
+                        self.stats.transform_jumps += 1;
+                        let apart = stamp_ns.saturating_sub(before.stamp_ns) as f64 * 1e-9;
+                        *remark = Some(Remark {
+                            kind: "transform_jump",
+                            text: format!(
+                                "{}: the sensor ('{}') moved {moved:.3} m between two clouds \
+                                {apart:.3} s apart, more than clouds.max_transform_jump ({max} m): \
+                                the cloud is inserted with its transform as given; check the \
+                                transforms to '{}'",
+                                waiting.topic,
+                                waiting.cloud.frame(),
+                                self.integrator.world_frame
+                            ),
+                        });
+                    }
+                }
                 self.stats.integrated += 1;
                 self.stats.degenerate_rays += *degenerate_rays as u64;
                 self.stats.last_integration = started.elapsed().as_secs_f64();
@@ -482,6 +531,7 @@ mod tests {
                 wait: 0.2,
                 max_points: 1000,
                 max_stamp_offset: 10.0,
+                max_transform_jump: 1.0,
             },
             world_frame: "world".into(),
             robot,

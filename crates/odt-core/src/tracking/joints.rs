@@ -20,6 +20,8 @@ pub struct JointInput<'a> {
     pub velocities: &'a [f64],
     /// Empty, or one per name.
     pub efforts: &'a [f64],
+    /// The joint state's stamp (its header's), ns since the epoch.
+    pub stamp_ns: i64,
 }
 
 /// Why a joint state was not used at all.
@@ -33,6 +35,9 @@ pub enum Rejection {
     Duplicate(String),
     /// None of the names is a movable joint of the robot (another robot's joint states).
     NoKnownJoint(Vec<String>),
+    /// Stamped this long before the newest joint state of one of its joints, s: a publisher
+    /// restarted, or a clock replayed, while the newer one is still in force.
+    Older(f64),
 }
 
 /// Joint states naming more joints than this are dropped: checking them must stay cheap.
@@ -62,6 +67,7 @@ impl Rejection {
             Rejection::Joint(_) => "joint_states_bad_value",
             Rejection::Duplicate(_) => "joint_states_duplicate",
             Rejection::NoKnownJoint(_) => "joint_states_no_known_joint",
+            Rejection::Older(_) => "joint_states_older",
         }
     }
 }
@@ -72,6 +78,12 @@ impl std::fmt::Display for Rejection {
             Rejection::Lengths(what) => write!(f, "{what}"),
             Rejection::Joint(e) => write!(f, "{e}"),
             Rejection::Duplicate(joint) => write!(f, "joint '{joint}' is given twice"),
+            Rejection::Older(seconds) => write!(
+                f,
+                "its stamp is {seconds:.6} s before the newest joint state of its joints (a \
+                restarted publisher, or a replayed clock?): older ones are dropped until \
+                node.joint_state_timeout passes with no newer one"
+            ),
             Rejection::NoKnownJoint(names) => write!(
                 f,
                 "none of its joints is a joint of the robot: {}",

@@ -110,8 +110,11 @@ impl MapSnapshot {
 pub struct Counters {
     /// Joint states received, decodable or not.
     pub joint_states_received: u64,
-    /// Not used at all: bad arrays, NaN, no joint of the robot, undecodable.
+    /// Not used at all: bad arrays, NaN, no joint of the robot, undecodable, older than the
+    /// newest.
     pub joint_states_dropped: u64,
+    /// Of those dropped, stamped before the newest joint state of one of their joints.
+    pub joint_states_older: u64,
     /// Used, but superseded by a newer one before their distances were computed.
     pub joint_states_skipped: u64,
     /// Used with names that are not joints of the robot ignored.
@@ -174,6 +177,10 @@ pub struct Tracker {
     last_cloud_to_distance: Option<f64>,
     /// The last sequence number seen from each publisher of joint states.
     sequences: HashMap<Vec<u8>, i64>,
+    /// Per joint of the robot's tree, the stamp of the newest joint state that set it, ns.
+    joint_stamps: Vec<Option<i64>>,
+    /// After this long with only older joint states, their clock is accepted, ns.
+    clock_reset_after_ns: i64,
 }
 
 impl Tracker {
@@ -183,6 +190,7 @@ impl Tracker {
         robot: &RobotConfig,
         map: &MapConfig,
         query: DistanceQuery,
+        joint_state_timeout: f64,
         now: Now,
     ) -> Result<(Self, Vec<String>), TrackerError> {
         let robot = RobotModel::load(robot)?;
@@ -191,18 +199,24 @@ impl Tracker {
             .iter()
             .flat_map(|r| r.warnings.iter().map(|w| w.to_string()))
             .collect();
-        Ok((Self::new(robot, occupancy, map, query, now), warnings))
+        let tracker = Self::new(robot, occupancy, map, query, joint_state_timeout, now);
+        Ok((tracker, warnings))
     }
 
-    /// A tracker of `robot` on `map` (built from `map_config`).
+    /// A tracker of `robot` on `map` (built from `map_config`). Joint states older than the
+    /// newest of their joints are dropped, until `joint_state_timeout` (s) passes with none but
+    /// older ones: then their clock is accepted.
     pub fn new(
         robot: RobotModel,
         map: OccupancyMap,
         map_config: &MapConfig,
         query: DistanceQuery,
+        joint_state_timeout: f64,
         now: Now,
     ) -> Self {
         Self {
+            joint_stamps: vec![None; robot.tree().joints().len()],
+            clock_reset_after_ns: (joint_state_timeout * 1e9).clamp(0.0, i64::MAX as f64) as i64,
             positions: robot.unknown_positions(),
             robot,
             query,
@@ -282,19 +296,61 @@ impl Tracker {
     }
 
     /// Takes the positions of one joint state, all or nothing, into the last known positions.
+    /// One stamped before the newest joint state of one of its joints is dropped
+    /// ([`Rejection::Older`]), unless only such ones came for the joint state timeout: then the
+    /// publishers' clock went back for good (a restarted publisher, a replayed clock), it is
+    /// accepted, and a warning says so.
     pub fn joint_state(&mut self, input: &JointInput, now: Now) -> Result<Accepted, Rejection> {
         self.counters.joint_states_received += 1;
+        let joints: Vec<usize> = input
+            .names
+            .iter()
+            .filter_map(|name| self.robot.tree().joint_index(name))
+            .collect();
+        let newest = joints
+            .iter()
+            .filter_map(|&j| self.joint_stamps.get(j).copied().flatten())
+            .max();
+        let behind = newest.filter(|&n| input.stamp_ns < n);
+        let waited = self
+            .last_joint_state_ns
+            .map_or(i64::MAX, |t| now.steady_ns.saturating_sub(t));
+        if let Some(newest) = behind.filter(|_| waited <= self.clock_reset_after_ns) {
+            self.counters.joint_states_dropped += 1;
+            self.counters.joint_states_older += 1;
+            let seconds = newest.saturating_sub(input.stamp_ns) as f64 * 1e-9;
+            return Err(Rejection::Older(seconds));
+        }
         let result = joints::apply(&self.robot, &mut self.positions, input);
-        match &result {
-            Ok(accepted) => {
+        match result {
+            Ok(mut accepted) => {
                 self.last_joint_state_ns = Some(now.steady_ns);
                 if !accepted.ignored.is_empty() {
                     self.counters.joint_states_with_unknown_names += 1;
                 }
+                if let Some(newest) = behind {
+                    // Every joint's newest stamp is of the old clock now.
+                    self.joint_stamps.fill(None);
+                    accepted.warnings.push(format!(
+                        "the stamps went back {:.6} s, and for {:.3} s (more than \
+                        node.joint_state_timeout) only older joint states came: their clock is \
+                        accepted from now on",
+                        newest.saturating_sub(input.stamp_ns) as f64 * 1e-9,
+                        waited as f64 * 1e-9
+                    ));
+                }
+                for &j in &joints {
+                    if let Some(stamp) = self.joint_stamps.get_mut(j) {
+                        *stamp = Some(stamp.map_or(input.stamp_ns, |s| s.max(input.stamp_ns)));
+                    }
+                }
+                Ok(accepted)
             }
-            Err(_) => self.counters.joint_states_dropped += 1,
+            Err(rejection) => {
+                self.counters.joint_states_dropped += 1;
+                Err(rejection)
+            }
         }
-        result
     }
 
     /// A joint state that could not even be decoded: counted as received and dropped.
@@ -371,5 +427,111 @@ impl Tracker {
             .iter()
             .filter(|p| p.is_none())
             .count()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use nalgebra::Isometry3;
+
+    use super::*;
+    use crate::map::OccupancyParams;
+    use crate::robot::PackageMap;
+
+    const S: i64 = 1_000_000_000;
+
+    /// The shipped arm on an empty map; older joint states dropped for 0.5 s.
+    fn tracker() -> Tracker {
+        let robots = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/kr210");
+        let robot = RobotModel::load(&RobotConfig {
+            urdf: Some(robots.join("kr210.urdf")),
+            description: Some(robots.join("kr210.xml")),
+            packages: PackageMap::default(),
+            mesh_padding: 0.0,
+            world_frame: "world".into(),
+            world_from_root: Isometry3::identity(),
+        })
+        .unwrap();
+        let config = MapConfig {
+            resolution: 0.1,
+            occupancy: OccupancyParams::default(),
+            static_cad: false,
+            file: None,
+            cad_models: Vec::new(),
+            self_filter_padding: 0.0,
+        };
+        let map = OccupancyMap::new(config.resolution, config.occupancy).unwrap();
+        let query = DistanceQuery {
+            margin: 0.5,
+            method: Default::default(),
+        };
+        Tracker::new(robot, map, &config, query, 0.5, Now::at(0))
+    }
+
+    /// A joint state of `names` at `value`, stamped `stamp_ns`, handled at steady `at_ns`.
+    fn send(
+        tracker: &mut Tracker,
+        names: &[&str],
+        value: f64,
+        stamp_ns: i64,
+        at_ns: i64,
+    ) -> Result<Accepted, Rejection> {
+        let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
+        let positions = vec![value; names.len()];
+        let input = JointInput {
+            names: &names,
+            positions: &positions,
+            velocities: &[],
+            efforts: &[],
+            stamp_ns,
+        };
+        tracker.joint_state(&input, Now::at(at_ns))
+    }
+
+    #[test]
+    fn older_joint_states_are_dropped_until_only_they_came_for_the_timeout() {
+        let mut tracker = tracker();
+        let all = [
+            "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+        ];
+        assert!(send(&mut tracker, &all, 0.0, 100 * S, 0).is_ok());
+        // The same stamp again, and a newer one: taken.
+        assert!(send(&mut tracker, &all, 0.0, 100 * S, S / 100).is_ok());
+        assert!(send(&mut tracker, &all, 0.1, 101 * S, S / 50).is_ok());
+        // A restarted publisher's clock: older, dropped and counted while the newer is in force.
+        let older = send(&mut tracker, &all, 0.2, 50 * S, S / 10);
+        assert_eq!(older.unwrap_err(), Rejection::Older(51.0));
+        assert_eq!(tracker.counters().joint_states_older, 1);
+        assert_eq!(tracker.counters().joint_states_dropped, 1);
+        // Only older ones for up to the timeout: still dropped (the positions stay).
+        assert!(send(&mut tracker, &all, 0.2, 50 * S + 1, S / 50 + S / 2).is_err());
+        assert_eq!(tracker.counters().joint_states_older, 2);
+        // Past it: the new clock is accepted, said so, and its own order holds from then on.
+        let accepted = send(&mut tracker, &all, 0.2, 51 * S, S / 50 + S / 2 + 1).unwrap();
+        assert!(
+            accepted
+                .warnings
+                .iter()
+                .any(|w| w.contains("accepted from now on")),
+            "{:?}",
+            accepted.warnings
+        );
+        assert!(send(&mut tracker, &all, 0.3, 52 * S, S).is_ok());
+        assert!(send(&mut tracker, &all, 0.3, 51 * S, S + 1).is_err());
+        assert_eq!(tracker.counters().joint_states_older, 3);
+    }
+
+    #[test]
+    fn publishers_of_different_joints_do_not_order_each_other() {
+        let mut tracker = tracker();
+        assert!(send(&mut tracker, &["joint_1", "joint_2"], 0.0, 10 * S, 0).is_ok());
+        // Another publisher's joints, on a clock 1 s behind: not older than any of *its* joints.
+        assert!(send(&mut tracker, &["joint_3", "joint_4"], 0.0, 9 * S, 1).is_ok());
+        // A message naming both sets is ordered against the newest of them.
+        assert!(send(&mut tracker, &["joint_2", "joint_3"], 0.0, 9 * S + 1, 2).is_err());
+        assert!(send(&mut tracker, &["joint_2", "joint_3"], 0.0, 10 * S, 3).is_ok());
+        assert_eq!(tracker.counters().joint_states_older, 1);
     }
 }

@@ -45,6 +45,7 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result
         positions: &positions,
         velocities: &[],
         efforts: &[],
+        stamp_ns: 0,
     };
     tracker
         .joint_state(&input, now)

@@ -207,6 +207,8 @@ pub struct CloudConfig {
     pub occupied_voxels_rate: f64,
     /// Threads that integrate a cloud (the others stay with the distances).
     pub threads: usize,
+    /// A map older than this is a warning, s.
+    pub max_map_age: f64,
 }
 
 /// How ROS 2 services are carried over DDS: each ROS middleware (rmw) does it its own way, and a
@@ -248,7 +250,8 @@ impl Config {
     /// The tracker of this configuration: its robot and its map loaded now (with the map's
     /// loading warnings).
     pub fn tracker(&self, now: Now) -> Result<(Tracker, Vec<String>), TrackerError> {
-        Tracker::load(&self.robot, &self.map, self.distance, now)
+        let timeout = self.node.joint_state_timeout;
+        Tracker::load(&self.robot, &self.map, self.distance, timeout, now)
     }
 
     /// How this configuration puts depth clouds into the map of `robot` (loaded from it).
@@ -411,9 +414,11 @@ fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {
             wait: p.read(&schema::CLOUDS_WAIT)?,
             max_points: p.read(&schema::CLOUDS_MAX_POINTS)? as u64,
             max_stamp_offset: p.read(&schema::CLOUDS_MAX_STAMP_OFFSET)?,
+            max_transform_jump: p.read(&schema::CLOUDS_MAX_TRANSFORM_JUMP)?,
         },
         occupied_voxels_rate: p.read(&schema::CLOUDS_OCCUPIED_VOXELS_RATE)?,
         threads: p.read(&schema::CLOUDS_THREADS)? as usize,
+        max_map_age: p.read(&schema::CLOUDS_MAX_MAP_AGE)?,
     })
 }
 

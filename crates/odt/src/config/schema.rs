@@ -777,6 +777,14 @@ schema! {
         "occupied_voxels (the occupied cells' centers, for RViz) at most this often; 0: never.";
     CLOUDS_THREADS: Integer = "clouds.threads", None, Integer { default: 1, min: 1 },
         "Threads that integrate a cloud (the other cores stay with the distances).";
+    CLOUDS_MAX_TRANSFORM_JUMP: Double = "clouds.max_transform_jump", Metre,
+        Double { default: 1.0, ..AT_LEAST_0 },
+        "A sensor that moved further than this between two clouds of a topic (by the transforms at their \
+         stamps) is warned about; the cloud is still inserted where its transform puts it.";
+    CLOUDS_MAX_MAP_AGE: Double = "clouds.max_map_age", Second,
+        Double { default: 2.0, low: Bound::Excluded(0.0), high: Bound::Unbounded },
+        "No cloud integrated for longer than this (the map is that old: the clouds stopped, or none can be \
+         placed) is a WARN on /diagnostics and in the log.";
     SAFETY_WARNING_DISTANCE: Double = "safety.warning_distance", Metre, AT_LEAST_0,
         "A cylinder's distance at or below this is a warning (`odt replay`, the demo); for every cylinder \
          without its own; at most distance.max_distance.";

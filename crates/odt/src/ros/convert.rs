@@ -17,6 +17,7 @@ impl JointState {
             positions: &self.position,
             velocities: &self.velocity,
             efforts: &self.effort,
+            stamp_ns: self.header.stamp.nanos(),
         }
     }
 }

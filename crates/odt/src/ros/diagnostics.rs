@@ -13,6 +13,8 @@ pub struct Report<'a> {
     /// The node's latencies since the last report, s.
     pub latencies: &'a [f64],
     pub clouds: Option<CloudStats>,
+    /// With clouds: a map older than this is a WARN, s.
+    pub max_map_age: Option<f64>,
     /// Joint states dropped up to the last report.
     pub dropped_before: u64,
     /// Times the node rebuilt its DDS, and that many up to the last report.
@@ -32,6 +34,7 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
         joint_state_timeout: timeout,
         latencies,
         clouds,
+        max_map_age,
         dropped_before,
         dds_rebuilds,
         dds_rebuilds_before,
@@ -81,6 +84,10 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
             ),
         ));
     }
+    let map_age = now.seconds_since(map.updated_ns);
+    if let Some(warning) = max_map_age.and_then(|max| stale_map(map_age, max)) {
+        problems.push((DiagnosticStatus::WARN, warning));
+    }
     if dds_rebuilds > dds_rebuilds_before {
         problems.push((
             DiagnosticStatus::WARN,
@@ -111,10 +118,7 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
         .fold(None, |m: Option<f64>, l| Some(m.map_or(l, |m| m.max(l))));
     let values = [
         ("joint_state_age_s", seconds(joint_age)),
-        (
-            "map_age_s",
-            seconds(Some(now.seconds_since(map.updated_ns))),
-        ),
+        ("map_age_s", seconds(Some(map_age))),
         ("map_revision", map.revision.to_string()),
         (
             "joint_states_received",
@@ -123,6 +127,10 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
         (
             "joint_states_dropped",
             counters.joint_states_dropped.to_string(),
+        ),
+        (
+            "joint_states_older",
+            counters.joint_states_older.to_string(),
         ),
         (
             "joint_states_skipped",
@@ -169,6 +177,7 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
             ("last_cloud_points", c.last_points.to_string()),
             ("bad_transforms", c.bad_transforms.to_string()),
             ("degenerate_rays", c.degenerate_rays.to_string()),
+            ("transform_jumps", c.transform_jumps.to_string()),
         ]
     }))
     .map(|(key, value)| KeyValue {
@@ -183,4 +192,14 @@ pub fn status(report: &Report, now: Now) -> DiagnosticStatus {
         hardware_id: hardware_id.into(),
         values,
     }
+}
+
+/// Why a map `age` s old is stale with clouds configured (older than `max_map_age`), if it is.
+pub fn stale_map(age: f64, max_map_age: f64) -> Option<String> {
+    (age > max_map_age).then(|| {
+        format!(
+            "the map is {age:.1} s old: no cloud integrated for longer than clouds.max_map_age \
+            ({max_map_age} s)"
+        )
+    })
 }

@@ -122,7 +122,14 @@ const QUEUED_LINES: usize = 256;
 struct Forwarder {
     lines: smol::channel::Sender<DependencyLine>,
     dropped: Arc<AtomicU64>,
+    /// The node's level: lines below it are not queued.
+    level: LogLevel,
 }
+
+/// Lines a dependency logs at a level they do not deserve, told at DEBUG: (target, words in the text).
+/// RustDDS warns of every datagram over 1500 bytes (an Ethernet frame) although it sends it whole,
+/// fragmented by IP where needed: every distance message of a robot with a few cylinders is one.
+const DEMOTED: &[(&str, &str)] = &[("rustdds::network::udp_sender", "Message size = ")];
 
 impl log::Log for Forwarder {
     fn enabled(&self, metadata: &log::Metadata) -> bool {
@@ -133,16 +140,24 @@ impl log::Log for Forwarder {
         if !self.enabled(record.metadata()) {
             return;
         }
+        let text = record.args().to_string();
+        let demoted = DEMOTED
+            .iter()
+            .any(|(target, words)| record.target() == *target && text.contains(words));
         let level = match record.level() {
+            _ if demoted => LogLevel::Debug,
             log::Level::Error => LogLevel::Error,
             log::Level::Warn => LogLevel::Warn,
             log::Level::Info => LogLevel::Info,
             log::Level::Debug | log::Level::Trace => LogLevel::Debug,
         };
+        if level < self.level {
+            return;
+        }
         let line = DependencyLine {
             level,
             target: record.target().to_string(),
-            text: record.args().to_string(),
+            text,
         };
         if self.lines.try_send(line).is_err() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
@@ -160,6 +175,7 @@ pub fn forward_dependency_logs(level: LogLevel) -> Option<DependencyLines> {
     let forwarder = Forwarder {
         lines: sender,
         dropped: dropped.clone(),
+        level,
     };
     log::set_boxed_logger(Box::new(forwarder)).ok()?;
     log::set_max_level(match level {

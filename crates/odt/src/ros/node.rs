@@ -128,6 +128,8 @@ pub struct Node<O> {
     sensing: Option<SensingLink>,
     world_frame: String,
     joint_state_timeout: f64,
+    /// With clouds: a map older than this is warned about, s.
+    max_map_age: Option<f64>,
     marker_period_ns: Option<i64>,
     last_markers_ns: Option<i64>,
     /// When the last joint state used arrived: the latency of a map update's answer counts from it.
@@ -165,6 +167,7 @@ impl<O: Outputs> Node<O> {
             sensing: None,
             world_frame: config.robot.world_frame.clone(),
             joint_state_timeout: config.node.joint_state_timeout,
+            max_map_age: (!config.clouds.topics.is_empty()).then_some(config.clouds.max_map_age),
             marker_period_ns: (marker_rate > 0.0).then(|| (1e9 / marker_rate).min(1e15) as i64),
             last_markers_ns: None,
             last_since: None,
@@ -340,6 +343,7 @@ impl<O: Outputs> Node<O> {
                 joint_state_timeout: self.joint_state_timeout,
                 latencies: &self.latencies,
                 clouds,
+                max_map_age: self.max_map_age,
                 dropped_before: self.dropped_at_last_report,
                 dds_rebuilds: self.dds_rebuilds,
                 dds_rebuilds_before: self.dds_rebuilds_at_last_report,
@@ -349,6 +353,14 @@ impl<O: Outputs> Node<O> {
             },
             now,
         );
+        let map_age = now.seconds_since(self.tracker.map().updated_ns);
+        if let Some(warning) = self
+            .max_map_age
+            .and_then(|max| diagnostics::stale_map(map_age, max))
+        {
+            self.log
+                .throttled("stale_map", LogLevel::Warn, &format!("clouds: {warning}"));
+        }
         self.dropped_at_last_report = self.tracker.counters().joint_states_dropped;
         self.dds_rebuilds_at_last_report = self.dds_rebuilds;
         self.latencies.clear();

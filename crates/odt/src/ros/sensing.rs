@@ -187,7 +187,12 @@ impl Sensing {
             if integrate_now {
                 if let Some(outcome) = self.integrate(self.clock.now()) {
                     match outcome {
-                        Integration::Inserted { arrived_ns, .. } => {
+                        Integration::Inserted {
+                            arrived_ns, remark, ..
+                        } => {
+                            if let Some(remark) = remark {
+                                self.warn(remark);
+                            }
                             state.voxels_due = true;
                             let update = MapUpdate {
                                 map: Arc::new(self.snapshot()),
