@@ -474,13 +474,8 @@ impl<C: DepthCloud> MapUpdater<C> {
 
 #[cfg(test)]
 mod tests {
-    use std::path::PathBuf;
-
-    use nalgebra::Isometry3;
-
     use super::*;
     use crate::map::OccupancyParams;
-    use crate::robot::{PackageMap, RobotConfig};
 
     struct Cloud {
         frame: &'static str,
@@ -503,16 +498,7 @@ mod tests {
 
     /// The shipped arm, its joints at zero from `stamp_ns` on, and an updater on an empty map.
     fn setup(stamp_ns: i64) -> (MapUpdater<Cloud>, JointHistory) {
-        let robots = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/kr210");
-        let robot = RobotModel::load(&RobotConfig {
-            urdf: Some(robots.join("kr210.urdf")),
-            description: Some(robots.join("kr210.xml")),
-            packages: PackageMap::default(),
-            mesh_padding: 0.0,
-            world_frame: "world".into(),
-            world_from_root: Isometry3::identity(),
-        })
-        .unwrap();
+        let robot = super::super::shipped_arm();
         let mut positions = robot.unknown_positions();
         let joints: Vec<String> = (1..=6).map(|i| format!("joint_{i}")).collect();
         robot

@@ -430,30 +430,31 @@ impl Tracker {
     }
 }
 
+/// The shipped KR210 arm, for the tests of the tracking.
+#[cfg(test)]
+fn shipped_arm() -> RobotModel {
+    let robots = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/kr210");
+    RobotModel::load(&RobotConfig {
+        urdf: Some(robots.join("kr210.urdf")),
+        description: Some(robots.join("kr210.xml")),
+        packages: crate::robot::PackageMap::default(),
+        mesh_padding: 0.0,
+        world_frame: "world".into(),
+        world_from_root: nalgebra::Isometry3::identity(),
+    })
+    .unwrap()
+}
+
 #[cfg(test)]
 mod tests {
-    use std::path::PathBuf;
-
-    use nalgebra::Isometry3;
-
     use super::*;
     use crate::map::OccupancyParams;
-    use crate::robot::PackageMap;
 
     const S: i64 = 1_000_000_000;
 
     /// The shipped arm on an empty map; older joint states dropped for 0.5 s.
     fn tracker() -> Tracker {
-        let robots = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/kr210");
-        let robot = RobotModel::load(&RobotConfig {
-            urdf: Some(robots.join("kr210.urdf")),
-            description: Some(robots.join("kr210.xml")),
-            packages: PackageMap::default(),
-            mesh_padding: 0.0,
-            world_frame: "world".into(),
-            world_from_root: Isometry3::identity(),
-        })
-        .unwrap();
+        let robot = shipped_arm();
         let config = MapConfig {
             resolution: 0.1,
             occupancy: OccupancyParams::default(),
