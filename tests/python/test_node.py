@@ -424,6 +424,9 @@ def test_a_node_whose_dds_threads_end_rebuilds_them_and_answers_again(nodes, dds
     resumed = time.monotonic()
     assert node.running(), node.output()
     assert "RustDDS's threads have ended" in node.output()
+    # RustDDS's own account of it reaches the node's log (through the `log` backend), prefixed with its module.
+    assert any(line.startswith("[ERROR] [/odt]: rustdds::") and "Interrupted" in line
+               for line in node.output().splitlines()), node.output()
     # A new participant: a client's writer and reader match it anew, as they would a restarted node.
     again = Client(dds)
     again.wait_for_node()
