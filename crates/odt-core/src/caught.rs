@@ -1,7 +1,8 @@
 //! A dependency's parser run behind a boundary: its panic becomes an error. mesh-loader indexes
-//! its inputs without checking them (its COLLADA reader has bare `panic!()`s), and mcap's reader
-//! subtracts lengths a damaged file gives it (an overflow panic in builds with overflow checks): a
-//! bad file must be an error naming it, not the end of the process.
+//! its inputs without checking them (its COLLADA reader has bare `panic!()`s), mcap's reader
+//! subtracts lengths a damaged file gives it (an overflow panic in builds with overflow checks),
+//! and urdf-rs's XML reader expects a prefix for every namespace it was given: a bad file must be
+//! an error naming it, not the end of the process.
 
 use std::cell::Cell;
 use std::panic::{self, AssertUnwindSafe};

@@ -286,6 +286,16 @@ fn malformed_trees_are_rejected() {
         message.contains("bad.urdf") && message.contains("not a valid URDF"),
         "{message}"
     );
+    // urdf-rs's XML reader panics on a namespace it has no prefix for (found by the `urdf` target).
+    let namespaced = std::fs::read_to_string(
+        common::repo().join("crates/odt-fuzz/regressions/urdf/xmlns-prefix-xmlns.urdf"),
+    )
+    .unwrap();
+    let message = urdf_error(&namespaced);
+    assert!(
+        message.contains("bad.urdf") && message.contains("the reader failed on it"),
+        "{message}"
+    );
     // urdf-rs takes time quadratic in the nesting (20,000 deep: 1.6 s; 100,000 deep: two minutes
     // under the fuzzer's instrumentation). Refused before it reads it.
     let deep = std::fs::read_to_string(

@@ -89,7 +89,10 @@ impl UrdfRobot {
             message,
         };
         check_depth(text).map_err(urdf_error)?;
-        let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_error(e.to_string()))?;
+        // urdf-rs's XML reader (RustyXML) panics on some namespace declarations (`xmlns:xmlns`).
+        let robot = crate::caught::caught(|| urdf_rs::read_from_string(text))
+            .map_err(urdf_error)?
+            .map_err(|e| urdf_error(e.to_string()))?;
         let element_error = |element: String, message: String| RobotError::UrdfElement {
             path: path.to_path_buf(),
             element,

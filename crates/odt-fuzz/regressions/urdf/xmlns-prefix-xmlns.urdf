@@ -1,0 +1,3 @@
+<robot name="r" xmlns:xmlns="http://www.ros.org/wiki/xacro">
+  <link name="a"/>
+</robot>
