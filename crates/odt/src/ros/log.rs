@@ -144,12 +144,13 @@ impl log::Log for Forwarder {
         let demoted = DEMOTED
             .iter()
             .any(|(target, words)| record.target() == *target && text.contains(words));
+        // A library's INFO is the node's DEBUG: DDS's matching and discovery are detail for finding a
+        // fault (as Fast DDS logs only warnings and errors by default), not the node's course.
         let level = match record.level() {
             _ if demoted => LogLevel::Debug,
             log::Level::Error => LogLevel::Error,
             log::Level::Warn => LogLevel::Warn,
-            log::Level::Info => LogLevel::Info,
-            log::Level::Debug | log::Level::Trace => LogLevel::Debug,
+            log::Level::Info | log::Level::Debug | log::Level::Trace => LogLevel::Debug,
         };
         if level < self.level {
             return;
@@ -180,8 +181,7 @@ pub fn forward_dependency_logs(level: LogLevel) -> Option<DependencyLines> {
     log::set_boxed_logger(Box::new(forwarder)).ok()?;
     log::set_max_level(match level {
         LogLevel::Debug => log::LevelFilter::Debug,
-        LogLevel::Info => log::LevelFilter::Info,
-        LogLevel::Warn => log::LevelFilter::Warn,
+        LogLevel::Info | LogLevel::Warn => log::LevelFilter::Warn,
         LogLevel::Error | LogLevel::Fatal => log::LevelFilter::Error,
     });
     Some(DependencyLines { lines, dropped })
