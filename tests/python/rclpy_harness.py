@@ -146,23 +146,24 @@ class Arm:
         self.sent += 1
         return stamp
 
-    def ask(self, positions, timeout=TIMEOUT):
-        """The node's answer to `positions`. Until this arm has been answered once, a question not answered
-        within AGAIN_AFTER s is asked again with a new stamp; after that a missing answer is a failure."""
+    def ask(self, positions, timeout=TIMEOUT, keep_asking=False):
+        """The node's answer to `positions`. Until this arm has been answered once (always, with `keep_asking`), a
+        question not answered within AGAIN_AFTER s is asked again with a new stamp; after that a missing answer
+        is a failure."""
         deadline = time.monotonic() + timeout
         asked = set()
         while True:
             stamp = self.send(positions)
             asked.add((stamp.sec, stamp.nanosec))
             left = deadline - time.monotonic()
-            wait = left if self._answered else min(left, AGAIN_AFTER)
+            wait = left if self._answered and not keep_asking else min(left, AGAIN_AFTER)
             answer = self._first(lambda m: (m.header.stamp.sec, m.header.stamp.nanosec) in asked, wait)
             if answer is not None:
                 if not self._answered:
                     self.maybe_unseen = len(asked) - 1
                 self._answered = True
                 return answer
-            if self._answered or time.monotonic() > deadline:
+            if (self._answered and not keep_asking) or time.monotonic() > deadline:
                 self.ros.fail(f"no answer to the joint state(s) {sorted(asked)} within {timeout} s")
 
     def answer(self, predicate, what, timeout=TIMEOUT):

@@ -360,8 +360,10 @@ def final_cloud(stamp):
 
 
 def answer_to(arm, pose):
-    """The node's answer to a valid joint state: every cylinder placed, at the stamp asked."""
-    answer = arm.ask(pose)
+    """The node's answer to a valid joint state: every cylinder placed, at the stamp asked. Asked again until
+    answered: a mutated joint state may be valid but stamped years ahead (a flipped bit), and the node then drops
+    the real ones, older, until node.joint_state_timeout passes with nothing newer (docs/faults.md)."""
+    answer = arm.ask(pose, keep_asking=True)
     assert answer.header.frame_id == "world" and len(answer.cylinders) == len(CYLINDERS), answer
     assert all(c.status != CylinderDistance.NO_POSE for c in answer.cylinders), answer
     return answer

@@ -234,6 +234,14 @@ fn urdf_error(text: &str) -> String {
         .to_string()
 }
 
+/// The error of a URDF the fuzzer found (`crates/odt-fuzz/regressions/urdf/NAME`).
+fn urdf_regression_error(name: &str) -> String {
+    let path = common::repo()
+        .join("crates/odt-fuzz/regressions/urdf")
+        .join(name);
+    urdf_error(&std::fs::read_to_string(path).unwrap())
+}
+
 #[test]
 fn malformed_trees_are_rejected() {
     let loop_urdf = r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
@@ -287,22 +295,14 @@ fn malformed_trees_are_rejected() {
         "{message}"
     );
     // urdf-rs's XML reader panics on a namespace it has no prefix for (found by the `urdf` target).
-    let namespaced = std::fs::read_to_string(
-        common::repo().join("crates/odt-fuzz/regressions/urdf/xmlns-prefix-xmlns.urdf"),
-    )
-    .unwrap();
-    let message = urdf_error(&namespaced);
+    let message = urdf_regression_error("xmlns-prefix-xmlns.urdf");
     assert!(
         message.contains("bad.urdf") && message.contains("the reader failed on it"),
         "{message}"
     );
     // urdf-rs takes time quadratic in the nesting (20,000 deep: 1.6 s; 100,000 deep: two minutes
     // under the fuzzer's instrumentation). Refused before it reads it.
-    let deep = std::fs::read_to_string(
-        common::repo().join("crates/odt-fuzz/regressions/urdf/nested-9000-deep.urdf"),
-    )
-    .unwrap();
-    let message = urdf_error(&deep);
+    let message = urdf_regression_error("nested-9000-deep.urdf");
     assert!(
         message.contains("bad.urdf") && message.contains("nested more than 64 deep"),
         "{message}"
