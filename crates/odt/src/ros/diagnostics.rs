@@ -17,8 +17,9 @@ pub struct Report<'a> {
     pub max_map_age: Option<f64>,
     /// Joint states dropped up to the last report.
     pub dropped_before: u64,
-    /// Times the node rebuilt its DDS, and that many up to the last report.
+    /// Times the node rebuilt its DDS.
     pub dds_rebuilds: u64,
+    /// Times the node rebuilt its DDS up to the last report.
     pub dds_rebuilds_before: u64,
     /// Steady time the node started, ns.
     pub started_ns: i64,

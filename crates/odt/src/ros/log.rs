@@ -98,14 +98,17 @@ impl Logger {
 
 /// A line a dependency (RustDDS, ros2-client) logged through the `log` facade.
 pub struct DependencyLine {
+    /// The node's level for it (a library's INFO and DEBUG are the node's DEBUG).
     pub level: LogLevel,
     /// Where it was logged (the module path, `rustdds::discovery::...`).
     pub target: String,
+    /// What it says.
     pub text: String,
 }
 
 /// The dependencies' lines, as the node's loop takes them.
 pub struct DependencyLines {
+    /// The lines, in the order logged.
     pub lines: smol::channel::Receiver<DependencyLine>,
     /// Lines dropped because the loop did not take them in time, since it last took this count.
     pub dropped: Arc<AtomicU64>,
