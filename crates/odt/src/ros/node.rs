@@ -60,8 +60,8 @@ pub enum NodeError {
         /// Why its value cannot be used.
         message: String,
     },
-    /// DDS could not set up the node, a topic, a service or the sensing thread, or stopped
-    /// carrying messages; says which.
+    /// DDS could not set up the node, a topic, a service or the sensing thread at start-up;
+    /// says which. (A DDS that fails later is rebuilt, not an error of the run.)
     #[error("DDS: {0}")]
     Dds(String),
     /// The node's name or namespace, or a topic or service name, is not a valid ROS 2 name.
