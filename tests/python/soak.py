@@ -161,6 +161,20 @@ def stdin_closed():
     return bool(select.select([sys.stdin], [], [], 0)[0])
 
 
+def paced(rate, send, burst=1):
+    """Calls `send` `rate` times a second until stdin closes, `burst` calls between two looks at the clock (a
+    late start catches up); returns how many calls it made."""
+    period, sent, start = 1.0 / rate, 0, time.perf_counter()
+    while not stdin_closed():
+        for _ in range(burst):
+            send()
+        sent += burst
+        delay = start + sent * period - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+    return sent
+
+
 def joints_role(rate):
     """Joint states at `rate` Hz, stamped with the wall clock, the arm sweeping slowly within its limits."""
     import math
@@ -168,19 +182,15 @@ def joints_role(rate):
     writer = w.writer(dds, w.topic_name("/joint_states"), w.JointState, reliable=True, depth=100)
     w.wait_matched(writer, 30)
     print("ready", flush=True)
-    period, sent, start = 1.0 / rate, 0, time.perf_counter()
-    while not stdin_closed():
-        for _ in range(10):
-            t = time.perf_counter() - start
-            a = 0.4 * math.sin(0.5 * t)
-            now = time.time_ns()
-            writer.write(w.JointState(header=w.Header(stamp=w.Time(sec=now // 10**9, nanosec=now % 10**9)),
-                                      name=list(SHIPPED_JOINTS), position=[a, -0.6 + 0.3 * a, 0.5, a, 0.4, 0.0]))
-            sent += 1
-        delay = start + sent * period - time.perf_counter()
-        if delay > 0:
-            time.sleep(delay)
-    print(json.dumps({"sent": sent}), flush=True)
+    start = time.perf_counter()
+
+    def send():
+        a = 0.4 * math.sin(0.5 * (time.perf_counter() - start))
+        now = time.time_ns()
+        writer.write(w.JointState(header=w.Header(stamp=w.Time(sec=now // 10**9, nanosec=now % 10**9)),
+                                  name=list(SHIPPED_JOINTS), position=[a, -0.6 + 0.3 * a, 0.5, a, 0.4, 0.0]))
+
+    print(json.dumps({"sent": paced(rate, send, burst=10)}), flush=True)
 
 
 def clouds_role(scan, rate):
@@ -204,16 +214,13 @@ def clouds_role(scan, rate):
     writer = w.writer(dds, w.topic_name(CLOUD_TOPIC), w.PointCloud2, reliable=False, depth=2)
     w.wait_matched(writer, 30)
     print("ready", flush=True)
-    period, sent, start = 1.0 / float(rate), 0, time.perf_counter()
-    while not stdin_closed():
+
+    def send():
         now = time.time_ns()
         struct.pack_into("<iI", data, 4, now // 10**9, now % 10**9)  # header.stamp after the encapsulation
         ddspy_write(writer._ref, bytes(data))
-        sent += 1
-        delay = start + sent * period - time.perf_counter()
-        if delay > 0:
-            time.sleep(delay)
-    print(json.dumps({"sent": sent}), flush=True)
+
+    print(json.dumps({"sent": paced(float(rate), send)}), flush=True)
 
 
 def slow_role():
