@@ -93,7 +93,8 @@
       # How the services are carried over DDS, as the caller's ROS middleware does it: "fastrtps" (rmw_fastrtps_cpp,
       # ROS 2's default) or "cyclonedds" (rmw_cyclonedds_cpp). Default fastrtps, one of fastrtps, cyclonedds.
       service_mapping: fastrtps
-      # No joint state for longer than this is a WARN on /diagnostics. Default 0.5 s, > 0.
+      # No joint state for longer than this is a WARN on /diagnostics and makes the safety verdict UNKNOWN. Default
+      # 0.5 s, > 0.
       joint_state_timeout: 0.5
       # distance_markers (RViz) are published at most this often; 0: never. Default 10.0 Hz, >= 0.
       marker_rate: 10.0
@@ -132,14 +133,31 @@
       # No cloud integrated for longer than this (the map is that old: the clouds stopped, or none can be placed) is a
       # WARN on /diagnostics and in the log. Default 2.0 s, > 0.
       max_map_age: 2.0
-    # Separation distances a verified motion must keep (`odt replay`, the demo's table), the ISO/TS 15066 speed and
-    # separation idea with fixed distances: 0 <= stop_distance <= warning_distance <= distance.max_distance.
+    # The safety verdict (the node's safety topic, `odt replay`, the demo): OK, WARNING, PROTECTIVE_STOP or UNKNOWN,
+    # from constant distances per cylinder (0 <= stop_distance <= warning_distance <= distance.max_distance -
+    # hysteresis) or from speed and separation monitoring (safety.ssm). For monitoring, verification and a safety
+    # controller's plausibility checks: ODT is not a safety-rated function.
     safety:
-      # A cylinder's distance at or below this is a warning (`odt replay`, the demo); for every cylinder without its
-      # own; at most distance.max_distance. Default 0.0 m, >= 0.
+      # The verdict on the safety topic is also published this often on a timer of its own, so that it never goes
+      # quiet; the topic offers a Deadline QoS of twice the period. Default 50.0 Hz, in (0, 1000].
+      rate: 50.0
+      # With clouds: a map that has not changed for longer than this (no cloud integrated) makes the verdict UNKNOWN.
+      # Default 1.0 s, > 0.
+      max_map_age: 1.0
+      # A distance computation that has not finished after this long makes the timer's verdict UNKNOWN. Default 0.25
+      # s, > 0.
+      watchdog: 0.25
+      # Leaving PROTECTIVE_STOP or WARNING needs the distance above the threshold plus this, for safety.hold_time;
+      # entering is immediate. Default 0.02 m, >= 0.
+      hysteresis: 0.02
+      # How long the distance must stay above the threshold plus safety.hysteresis to leave a state. Default 0.5 s, >=
+      # 0.
+      hold_time: 0.5
+      # Without SSM: a cylinder's distance at or below this is a WARNING; for every cylinder without its own; at most
+      # distance.max_distance minus safety.hysteresis. Default 0.0 m, >= 0.
       warning_distance: 0.2
-      # A cylinder's distance at or below this is a protective stop; at most safety.warning_distance. Default 0.0 m,
-      # >= 0.
+      # Without SSM: a cylinder's distance at or below this is a PROTECTIVE_STOP; at most safety.warning_distance.
+      # Default 0.0 m, >= 0.
       stop_distance: 0.05
       cylinders:
         # Cylinders with thresholds of their own; each NAME has safety.cylinders.NAME.warning_distance and
@@ -150,3 +168,35 @@
           warning_distance: 0.1
           # The cylinder's stop distance. Default as safety.stop_distance, >= 0.
           stop_distance: 0.02
+      ssm:
+        # Speed and separation monitoring (ISO/TS 15066, 5.5.4): each cylinder's thresholds are the protective
+        # separation distance S_p = S_h + S_r + S_s + C + Z_d + Z_r to static and to sensed obstacles, from its speed
+        # towards them, instead of the constant distances. Default false.
+        enabled: false
+        # T_r (ISO/TS 15066, 5.5.4): the robot system's reaction time; ODT adds its own delay, the joint state's age
+        # at publication and, for sensed obstacles, the map's age. Default 0.1 s, >= 0.
+        reaction_time: 0.1
+        # T_s (ISO/TS 15066, 5.5.4; ISO 10218-1, Annex B): the robot's stopping time; S_s = v_r T_s without a stopping
+        # table. Default 0.3 s, >= 0.
+        stopping_time: 0.3
+        # Speeds of the stopping table (m/s), increasing from 0 (ISO 10218-1, Annex B); with
+        # safety.ssm.stopping_distances, S_s is linearly interpolated in it (beyond the last speed, the last segment
+        # goes on). []: no table. Default [], values >= 0, or [] for none.
+        stopping_speeds: []
+        # Stopping distances of the table, one per speed, not decreasing. Default [] m, values >= 0, or [] for none.
+        stopping_distances: []
+        # v_h (ISO/TS 15066, 5.5.4; ISO 13855): the assumed human speed, m/s; S_h = v_h (T_r + T_s). Default 1.6, >=
+        # 0.
+        human_speed: 1.6
+        # ISO 13855's rule: v_h = 2.0 m/s where S_p with it is at most 0.5 m, else safety.ssm.human_speed. Default
+        # false.
+        iso13855_speed: false
+        # C (ISO/TS 15066, 5.5.4; ISO 13855): how far a body part can reach past the sensing before it is detected;
+        # sensed obstacles only. Default 0.1 m, >= 0.
+        intrusion_distance: 0.1
+        # Z_d (ISO/TS 15066, 5.5.4): position uncertainty of the sensing; sensed obstacles only. Default 0.05 m, >= 0.
+        sensor_uncertainty: 0.05
+        # Z_r (ISO/TS 15066, 5.5.4): position uncertainty of the robot; every obstacle. Default 0.02 m, >= 0.
+        robot_uncertainty: 0.02
+        # With SSM: a WARNING at or below S_p plus this. Default 0.2 m, >= 0.
+        warning_margin: 0.2

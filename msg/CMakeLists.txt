@@ -9,6 +9,7 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CylinderDistance.msg"
   "msg/DistanceArray.msg"
+  "msg/SafetyState.msg"
   "srv/SaveMap.srv"
   DEPENDENCIES geometry_msgs std_msgs
 )

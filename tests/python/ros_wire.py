@@ -320,6 +320,22 @@ class DistanceArray(IdlStruct, typename="odt_msgs::msg::dds_::DistanceArray_"):
     latency: t.float64 = 0.0
 
 
+@dataclass
+@annotate.final
+class SafetyState(IdlStruct, typename="odt_msgs::msg::dds_::SafetyState_"):
+    ROS_TYPE = "odt_msgs/msg/SafetyState"
+    OK, WARNING, PROTECTIVE_STOP, UNKNOWN = 0, 1, 2, 3
+    header: Header = _new(Header)
+    state: t.uint8 = 0
+    cylinder: str = ""
+    obstacle: str = ""
+    distance: t.float64 = 0.0
+    threshold: t.float64 = 0.0
+    joint_state_age: t.float64 = 0.0
+    map_age: t.float64 = 0.0
+    reasons: t.sequence[str] = _new()
+
+
 # ---------------------------------------------------------------- what every ROS 2 node publishes
 
 
@@ -518,8 +534,8 @@ class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::Li
 MESSAGE_TYPES = [
     Time, Duration, Header, ColorRGBA, Point, Vector3, Quaternion, Pose, Transform, TransformStamped,
     JointState, CompressedImage, PointField, PointCloud2, TFMessage, UVCoordinate, MeshFile, Marker,
-    MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray, CylinderDistance, DistanceArray, Log, Gid,
-    NodeEntitiesInfo, ParticipantEntitiesInfo, ParameterValue, Parameter, FloatingPointRange, IntegerRange,
+    MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray, CylinderDistance, DistanceArray, SafetyState,
+    Log, Gid, NodeEntitiesInfo, ParticipantEntitiesInfo, ParameterValue, Parameter, FloatingPointRange, IntegerRange,
     ParameterDescriptor, SetParametersResult, ParameterEvent, ListParametersResult,
 ]
 SERVICE_TYPES = {  # ROS service type -> (request, response)

@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use crate::map::{Aabb, OccupancyMap};
+use crate::map::{Aabb, OccupancyMap, Voxel};
 
 use super::narrow::{cylinder_bounds, Bound, NarrowCylinder};
 use super::{Nearest, PlacedCylinder};
@@ -25,11 +25,12 @@ pub(super) fn nearest(
     cylinders: &[Option<PlacedCylinder>],
     prepared: &[Option<NarrowCylinder>],
     margin: f64,
+    accept: impl Fn(&Voxel) -> bool,
 ) -> (Vec<Option<Nearest>>, usize) {
     let mut in_box = Vec::new();
     if let Some(region) = paper_box(cylinders, margin) {
         map.for_each_occupied(Some(&region), |voxel| {
-            if region.contains(&voxel.center) {
+            if region.contains(&voxel.center) && accept(&voxel) {
                 in_box.push(voxel);
             }
         });

@@ -192,6 +192,36 @@ impl DistanceReport {
     }
 }
 
+/// The distances to each class of obstacle, for the speed and separation monitoring.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClassReports {
+    /// To the static voxels: CAD models and the map file (configured structure).
+    pub structure: DistanceReport,
+    /// To the sensed voxels: what depth clouds put in.
+    pub sensed: DistanceReport,
+}
+
+impl ClassReports {
+    /// Per cylinder the nearer of the two classes: the report a query over all voxels gives.
+    pub fn nearest(&self) -> DistanceReport {
+        DistanceReport {
+            cylinders: self
+                .structure
+                .cylinders
+                .iter()
+                .zip(&self.sensed.cylinders)
+                .map(|(a, b)| match (a.status, b.status) {
+                    (Status::Ok, Status::Ok) if b.distance < a.distance => *b,
+                    (Status::Ok, _) => *a,
+                    (_, Status::Ok) => *b,
+                    _ => *a,
+                })
+                .collect(),
+            voxels_in_region: self.structure.voxels_in_region + self.sensed.voxels_in_region,
+        }
+    }
+}
+
 /// The best pair a method found for one cylinder.
 #[derive(Clone, Copy, Debug)]
 struct Nearest {
@@ -202,13 +232,66 @@ struct Nearest {
 impl DistanceQuery {
     /// The distances of every cylinder (`None`: no pose) to the occupied voxels of `map`.
     pub fn run(&self, map: &OccupancyMap, cylinders: &[Option<PlacedCylinder>]) -> DistanceReport {
-        let prepared: Vec<Option<NarrowCylinder>> = cylinders
+        let prepared = Self::prepare(cylinders);
+        self.run_on(map, cylinders, &prepared, |_| true)
+    }
+
+    /// The distances of every cylinder to the nearest static voxel (configured structure) and,
+    /// apart, to the nearest sensed one; a pruned voxel holding both counts as both. A class the
+    /// map has none of is OUT_OF_RANGE without a search.
+    pub fn run_by_class(
+        &self,
+        map: &OccupancyMap,
+        cylinders: &[Option<PlacedCylinder>],
+    ) -> ClassReports {
+        let prepared = Self::prepare(cylinders);
+        let none = || DistanceReport {
+            cylinders: cylinders
+                .iter()
+                .map(|c| match c {
+                    None => CylinderDistance::without(Status::NoPose),
+                    Some(_) => CylinderDistance::without(Status::OutOfRange),
+                })
+                .collect(),
+            voxels_in_region: 0,
+        };
+        let structure = if map.has_structure() {
+            self.run_on(map, cylinders, &prepared, |v| {
+                map.voxel_sources(v).structure
+            })
+        } else {
+            none()
+        };
+        let sensed = if !map.has_sensed() {
+            none()
+        } else if map.has_structure() {
+            self.run_on(map, cylinders, &prepared, |v| map.voxel_sources(v).sensed)
+        } else {
+            self.run_on(map, cylinders, &prepared, |_| true)
+        };
+        ClassReports { structure, sensed }
+    }
+
+    fn prepare(cylinders: &[Option<PlacedCylinder>]) -> Vec<Option<NarrowCylinder>> {
+        cylinders
             .iter()
             .map(|c| c.as_ref().map(NarrowCylinder::new))
-            .collect();
+            .collect()
+    }
+
+    /// The distances to the occupied voxels `accept` takes.
+    fn run_on(
+        &self,
+        map: &OccupancyMap,
+        cylinders: &[Option<PlacedCylinder>],
+        prepared: &[Option<NarrowCylinder>],
+        accept: impl Fn(&Voxel) -> bool,
+    ) -> DistanceReport {
         let (nearest, voxels_in_region) = match self.method {
-            Method::Search => search::nearest(map, &prepared, self.margin),
-            Method::BoundingBox => bounding_box::nearest(map, cylinders, &prepared, self.margin),
+            Method::Search => search::nearest(map, prepared, self.margin, accept),
+            Method::BoundingBox => {
+                bounding_box::nearest(map, cylinders, prepared, self.margin, accept)
+            }
         };
         let results = cylinders
             .iter()

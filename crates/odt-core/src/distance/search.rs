@@ -9,7 +9,7 @@ use std::collections::BinaryHeap;
 
 use nalgebra::Vector3;
 
-use crate::map::{Aabb, MapNode, OccupancyMap};
+use crate::map::{Aabb, MapNode, OccupancyMap, Voxel};
 
 use super::narrow::{Bound, NarrowCylinder, Separation};
 use super::Nearest;
@@ -106,6 +106,7 @@ pub(super) fn nearest(
     map: &OccupancyMap,
     cylinders: &[Option<NarrowCylinder>],
     margin: f64,
+    accept: impl Fn(&Voxel) -> bool,
 ) -> (Vec<Option<Nearest>>, usize) {
     let mut reached = 0;
     let mut frontier = Frontier::with_capacity(256);
@@ -114,7 +115,7 @@ pub(super) fn nearest(
         .map(|cylinder| {
             let cylinder = cylinder.as_ref()?;
             frontier.clear();
-            nearest_one(map, cylinder, margin, &mut frontier, &mut reached)
+            nearest_one(map, cylinder, margin, &accept, &mut frontier, &mut reached)
         })
         .collect();
     (nearest, reached)
@@ -124,6 +125,7 @@ fn nearest_one(
     map: &OccupancyMap,
     cylinder: &NarrowCylinder,
     margin: f64,
+    accept: &impl Fn(&Voxel) -> bool,
     frontier: &mut Frontier,
     reached: &mut usize,
 ) -> Option<Nearest> {
@@ -198,16 +200,17 @@ fn nearest_one(
             if !bound.admits(cylinder.close_lower_bound(&node.center, node.size)) {
                 continue;
             }
+            let voxel = map.voxel(&node);
+            if !accept(&voxel) {
+                continue;
+            }
             *reached += 1;
             if let Some(pair) = cylinder.pair(&node.center, node.size, bound.limit, bound) {
                 bound = Bound {
                     limit: pair.distance,
                     inclusive: false,
                 };
-                best = Some(Nearest {
-                    pair,
-                    voxel: map.voxel(&node),
-                });
+                best = Some(Nearest { pair, voxel });
                 if pair.in_collision {
                     break;
                 }

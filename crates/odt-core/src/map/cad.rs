@@ -84,7 +84,8 @@ const MAX_SAMPLES: f64 = 2e8;
 
 impl OccupancyMap {
     /// Inserts a model's triangles (in the model's frame and units) as occupied cells; with
-    /// `mark_static` they become static. `progress(done, total)` is called as triangles are done.
+    /// `mark_static` they become static (never cleared by rays while protected); either way they are
+    /// configured structure. `progress(done, total)` is called as triangles are done.
     pub fn insert_cad_model(
         &mut self,
         model: &CadModel,
@@ -200,7 +201,16 @@ impl OccupancyMap {
             ));
         }
         let surface = sampled.unwrap_or(shell);
-        self.insert_hits(surface.into_iter().chain(inside), mark_static);
+        let mut counts = super::cells::HitCounts::default();
+        for key in surface.into_iter().chain(inside) {
+            counts.add(key);
+        }
+        self.apply_hit_counts(
+            counts,
+            super::Source::Structure {
+                protected: mark_static,
+            },
+        );
         Ok(report)
     }
 

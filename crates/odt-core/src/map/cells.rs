@@ -155,6 +155,46 @@ impl<const N: usize> BrickMap<N> {
             .is_some_and(|m| m[layer][bit >> 6] >> (bit & 63) & 1 == 1)
     }
 
+    /// How many cells of the aligned cube of `side` cells (a power of two) from `min` are set in
+    /// `layer`, and how many cells the cube has.
+    pub fn count_in_cube(&self, layer: usize, min: Key, side: u32) -> (u64, u64) {
+        let cells = u64::from(side).pow(3);
+        if self.is_empty() {
+            return (0, cells);
+        }
+        let mut set = 0u64;
+        if side >= 8 {
+            // Whole bricks: one lookup each.
+            let bricks = side / 8;
+            for z in 0..bricks {
+                for y in 0..bricks {
+                    for x in 0..bricks {
+                        let at = |axis: usize, step: u32| {
+                            (u32::from(min.0[axis]) + step * 8).min(u32::from(u16::MAX)) as u16
+                        };
+                        let first = Key([at(0, x), at(1, y), at(2, z)]).packed();
+                        if let Some(masks) = self.masks(brick_id(first)) {
+                            set += masks[layer]
+                                .iter()
+                                .map(|w| u64::from(w.count_ones()))
+                                .sum::<u64>();
+                        }
+                    }
+                }
+            }
+        } else {
+            for z in 0..side {
+                for y in 0..side {
+                    for x in 0..side {
+                        let at = |axis: usize, step: u32| (u32::from(min.0[axis]) + step) as u16;
+                        set += u64::from(self.contains(layer, Key([at(0, x), at(1, y), at(2, z)])));
+                    }
+                }
+            }
+        }
+        (set, cells)
+    }
+
     /// Every brick: (id, masks).
     fn bricks(&self) -> impl Iterator<Item = (u64, &[BrickMask; N])> + '_ {
         self.bricks.iter().map(|(id, m)| (*id, m))

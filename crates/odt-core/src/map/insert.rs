@@ -87,10 +87,18 @@ impl OccupancyMap {
         // A hit wins over a miss; protected static cells take no miss.
         cells.subtract::<2>(FREE, None, HIT);
         if self.protect_static && !self.static_cells.is_empty() {
-            report.static_cells_kept = cells.subtract(FREE, Some((&self.static_cells, 0)), 0);
+            report.static_cells_kept =
+                cells.subtract(FREE, Some((&self.static_cells, super::PROTECTED)), 0);
+        }
+        // Structure a ray passed through is no longer known to be structure: should it be
+        // occupied still or again, a sensor says so.
+        if !self.static_cells.is_empty() {
+            self.static_cells
+                .subtract(super::STRUCTURE, Some((&cells, FREE)), 0);
         }
         report.free_cells = cells.count(FREE);
         report.occupied_cells = cells.count(HIT);
+        self.sensed |= report.occupied_cells > 0;
         let bricks: Vec<BrickUpdate> = cells
             .sorted_bricks()
             .into_iter()

@@ -140,6 +140,40 @@ pub struct MapNode {
     pub is_leaf: bool,
 }
 
+/// The layer of [`OccupancyMap`]'s static cells that sensor rays never clear while protected.
+const PROTECTED: usize = 0;
+/// The layer of [`OccupancyMap`]'s static cells that are configured structure.
+const STRUCTURE: usize = 1;
+
+/// Where new occupied cells come from.
+#[derive(Clone, Copy)]
+pub(crate) enum Source {
+    /// A sensor.
+    Sensed,
+    /// Configured structure (a CAD model, a file), `protected` from ray clearing or not.
+    Structure { protected: bool },
+}
+
+impl Source {
+    /// Hits inserted `mark_static` are protected structure, others sensed.
+    fn hits(mark_static: bool) -> Self {
+        if mark_static {
+            Source::Structure { protected: true }
+        } else {
+            Source::Sensed
+        }
+    }
+}
+
+/// Where the cells of an occupied leaf came from (a pruned leaf may hold both).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VoxelSources {
+    /// Some cell is configured structure: a CAD model's or the map file's.
+    pub structure: bool,
+    /// Some cell is not: a sensor put it in.
+    pub sensed: bool,
+}
+
 /// Counts and sizes of a map (what `odt map info` prints).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MapStats {
@@ -169,9 +203,14 @@ pub struct OccupancyMap {
     grid: Grid,
     model: OccupancyModel,
     tree: Octree,
-    /// Cells that sensor rays never clear while `protect_static` holds.
-    static_cells: BrickMap<1>,
+    /// Static cells by layer: [`PROTECTED`] ones sensor rays never clear while
+    /// `protect_static` holds (CAD with `map.static_cad`); [`STRUCTURE`] ones are configured
+    /// structure (CAD models, `map.file`), not a sensor's, until a ray contradicts them.
+    static_cells: BrickMap<2>,
     protect_static: bool,
+    /// Sensors have put occupied cells in (a map without any needs no search for sensed
+    /// obstacles).
+    sensed: bool,
     /// Threads an insertion may use (the node leaves cores to the distances).
     insert_threads: usize,
 }
@@ -186,6 +225,7 @@ impl Clone for OccupancyMap {
             tree: self.tree.clone(),
             static_cells: self.static_cells.clone(),
             protect_static: self.protect_static,
+            sensed: self.sensed,
             insert_threads: self.insert_threads,
         }
     }
@@ -196,6 +236,7 @@ impl Clone for OccupancyMap {
         self.tree.clone_from(&source.tree);
         self.static_cells.clone_from(&source.static_cells);
         self.protect_static = source.protect_static;
+        self.sensed = source.sensed;
         self.insert_threads = source.insert_threads;
     }
 }
@@ -214,6 +255,7 @@ impl OccupancyMap {
             tree: Octree::new(),
             static_cells: BrickMap::new(),
             protect_static: true,
+            sensed: false,
             insert_threads: cores::cores(),
         })
     }
@@ -226,7 +268,7 @@ impl OccupancyMap {
     ) -> Result<(Self, Vec<CadReport>), MapError> {
         let mut map = match &config.file {
             Some(path) => {
-                let map = Self::read_file(path, config.occupancy)?;
+                let mut map = Self::read_file(path, config.occupancy)?;
                 if map.resolution() != config.resolution {
                     return Err(MapError::File {
                         path: path.clone(),
@@ -237,6 +279,7 @@ impl OccupancyMap {
                         ),
                     });
                 }
+                map.mark_occupied_as_structure();
                 map
             }
             None => Self::new(config.resolution, config.occupancy)?,
@@ -302,7 +345,8 @@ impl OccupancyMap {
 
     /// One hit per point (float32, as OctoMap stores points), without ray clearing: OctoMap's
     /// `updateNode(point, true)` for each; points outside the tree or not finite are skipped.
-    /// With `mark_static`, the cells become static. Keys are computed on all cores.
+    /// With `mark_static`, the cells become static (protected structure); without, they are
+    /// sensed. Keys are computed on all cores.
     pub fn insert_point_hits(&mut self, points: &[Point3<f32>], mark_static: bool) {
         let grid = self.grid;
         let threads = cores::threads_for(points.len()).min(self.insert_threads);
@@ -317,7 +361,7 @@ impl OccupancyMap {
         for part in parts {
             counts.merge(part);
         }
-        self.apply_hit_counts(counts, mark_static);
+        self.apply_hit_counts(counts, Source::hits(mark_static));
     }
 
     /// One hit per key (a key given n times gets n hits), as `insert_point_hits`.
@@ -326,12 +370,12 @@ impl OccupancyMap {
         for key in keys {
             counts.add(key);
         }
-        self.apply_hit_counts(counts, mark_static);
+        self.apply_hit_counts(counts, Source::hits(mark_static));
     }
 
     /// Applies counted hits (exact up to 2^32 - 1 hits on one cell, beyond any sample count a
     /// CAD model may draw).
-    fn apply_hit_counts(&mut self, counts: HitCounts, mark_static: bool) {
+    fn apply_hit_counts(&mut self, counts: HitCounts, source: Source) {
         let bricks = counts.sorted();
         let updates: Vec<BrickUpdate> = bricks
             .iter()
@@ -348,15 +392,25 @@ impl OccupancyMap {
                 }
             })
             .collect();
-        if mark_static {
+        let layers: &[usize] = match source {
+            Source::Sensed => {
+                self.sensed |= !updates.is_empty();
+                &[]
+            }
+            Source::Structure { protected: true } => &[PROTECTED, STRUCTURE],
+            Source::Structure { protected: false } => &[STRUCTURE],
+        };
+        if !layers.is_empty() {
             for update in &updates {
                 for (word, &bits) in update.hit.iter().enumerate() {
                     let mut bits = bits;
                     while bits != 0 {
                         let cell = (word * 64) as u64 + u64::from(bits.trailing_zeros());
                         bits &= bits - 1;
-                        self.static_cells
-                            .insert(0, Key::from_morton(update.code << 9 | cell));
+                        let key = Key::from_morton(update.code << 9 | cell);
+                        for &layer in layers {
+                            self.static_cells.insert(layer, key);
+                        }
                     }
                 }
             }
@@ -364,9 +418,59 @@ impl OccupancyMap {
         self.tree.apply_bricks(&self.model, &updates);
     }
 
-    /// Cells marked static.
+    /// Cells marked static (protected from ray clearing).
     pub fn is_static(&self, key: Key) -> bool {
-        self.static_cells.contains(0, key)
+        self.static_cells.contains(PROTECTED, key)
+    }
+
+    /// Marks every occupied cell as configured structure (a map file's).
+    fn mark_occupied_as_structure(&mut self) {
+        let mut cells = Vec::new();
+        self.for_each_occupied(None, |v| {
+            let side = 1u32 << (TREE_DEPTH - v.depth);
+            for z in 0..side {
+                for y in 0..side {
+                    for x in 0..side {
+                        let at = |axis: usize, offset: u32| {
+                            (u32::from(v.min_key.0[axis]) + offset) as u16
+                        };
+                        cells.push(Key([at(0, x), at(1, y), at(2, z)]));
+                    }
+                }
+            }
+        });
+        for key in cells {
+            self.static_cells.insert(STRUCTURE, key);
+        }
+    }
+
+    /// Where the cells of an occupied leaf came from: configured structure, sensors, or (a
+    /// pruned leaf) both.
+    pub fn voxel_sources(&self, voxel: &Voxel) -> VoxelSources {
+        if !self.has_structure() {
+            return VoxelSources {
+                structure: false,
+                sensed: true,
+            };
+        }
+        let side = 1u32 << (TREE_DEPTH - voxel.depth);
+        let (marked, cells) = self
+            .static_cells
+            .count_in_cube(STRUCTURE, voxel.min_key, side);
+        VoxelSources {
+            structure: marked > 0,
+            sensed: marked < cells,
+        }
+    }
+
+    /// Some cells are configured structure (CAD models, the map file).
+    pub fn has_structure(&self) -> bool {
+        !self.static_cells.is_empty()
+    }
+
+    /// Sensors have put occupied cells into the map since it was made or reset.
+    pub fn has_sensed(&self) -> bool {
+        self.sensed
     }
 
     /// Calls `visit` for every known leaf overlapping `region` (all when `None`).
@@ -555,6 +659,7 @@ impl OccupancyMap {
     pub fn reset(&mut self) {
         self.tree.clear();
         self.static_cells.clear();
+        self.sensed = false;
     }
 
     /// Counts and sizes of the map, by a walk over every leaf.
@@ -576,7 +681,7 @@ impl OccupancyMap {
             nodes: self.tree.node_count(),
             leaves,
             occupied_leaves,
-            static_cells: self.static_cells.count(0),
+            static_cells: self.static_cells.count(PROTECTED),
             occupied_bounds,
             known_bounds,
             bytes_used: self.tree.bytes_used() + self.static_cells.bytes_used(),

@@ -478,6 +478,32 @@ impl JointPositions {
         tree.joint_index(name).and_then(|j| self.values[j])
     }
 
+    /// The value of the tree's joint `joint` (its index), if given.
+    pub fn value(&self, joint: usize) -> Option<f64> {
+        self.values.get(joint).copied().flatten()
+    }
+
+    /// Sets the tree's joint `joint` (its index) to `value`, unchecked: for rates (rad/s, m/s),
+    /// which share the positions' layout but not their limits.
+    pub fn set_value(&mut self, joint: usize, value: Option<f64>) {
+        if let Some(slot) = self.values.get_mut(joint) {
+            *slot = value;
+        }
+    }
+
+    /// The positions after `seconds` at `rates` (same layout), joint by joint; a joint whose
+    /// position or rate is unknown is unknown.
+    pub fn advanced(&self, rates: &Self, seconds: f64) -> Self {
+        Self {
+            values: self
+                .values
+                .iter()
+                .zip(&rates.values)
+                .map(|(p, r)| Some((*p)? + (*r)? * seconds))
+                .collect(),
+        }
+    }
+
     /// The positions `fraction` (0..1) of the way from `self` to `later`, joint by joint; a joint
     /// known in only one of them is unknown (a guess would place the robot where it may not be).
     pub fn interpolate(&self, later: &Self, fraction: f64) -> Self {

@@ -5,6 +5,7 @@
 
 mod clouds;
 mod joints;
+mod safety;
 mod timed;
 mod transforms;
 
@@ -12,7 +13,11 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
-use crate::distance::{DistanceQuery, DistanceReport, PlacedCylinder};
+use nalgebra::{Isometry3, Vector3};
+
+use crate::distance::{
+    ClassReports, CylinderDistance, DistanceQuery, DistanceReport, PlacedCylinder, Status,
+};
 use crate::map::{MapConfig, MapError, OccupancyMap};
 use crate::robot::{JointPositions, Placement, RobotConfig, RobotError, RobotModel};
 
@@ -21,6 +26,10 @@ pub use clouds::{
     MapUpdater, Remark, SkipReason, TransformSource,
 };
 pub use joints::{name_list, Accepted, JointHistory, JointInput, Rejection};
+pub use safety::{
+    stale_map, LastVerdict, Level, Observation, Obstacle, SafetyMonitor, SafetyPolicy, SafetyState,
+    Separation, Situation, Ssm, Thresholds, Verdict,
+};
 pub use timed::{Missing, TimedSamples};
 pub use transforms::{StampedTransform, TransformBuffer, TransformError};
 
@@ -141,6 +150,11 @@ pub struct Distances {
     pub map_revision: u64,
     /// Obstacles farther than this are out of range, m.
     pub margin: f64,
+    /// With speed and separation monitoring: the distances to static and to sensed obstacles
+    /// apart (`report` is the nearer of each pair).
+    pub classes: Option<ClassReports>,
+    /// The safety verdict (none without a safety policy).
+    pub verdict: Option<Verdict>,
 }
 
 /// Start-up failures of the tracker: the robot or the map could not be loaded.
@@ -181,7 +195,20 @@ pub struct Tracker {
     joint_stamps: Vec<Option<i64>>,
     /// After this long with only older joint states, their clock is accepted, ns.
     clock_reset_after_ns: i64,
+    /// The verdicts, when a safety policy is set.
+    safety: Option<SafetyMonitor>,
+    /// The joints' rates (rad/s, m/s), from the joint states' velocities or their positions'
+    /// differences.
+    rates: JointPositions,
+    /// The robot a moment ahead of and behind the last known positions, for the cylinders'
+    /// velocities.
+    ahead: Placement,
+    behind: Placement,
 }
+
+/// Half the time step of the cylinders' velocities by central differences, s: small against
+/// any motion, large against rounding.
+const VELOCITY_STEP: f64 = 1e-4;
 
 impl Tracker {
     /// The robot and the map of the configuration, both loaded now: a bad file is an error.
@@ -218,6 +245,7 @@ impl Tracker {
             joint_stamps: vec![None; robot.tree().joints().len()],
             clock_reset_after_ns: (joint_state_timeout * 1e9).clamp(0.0, i64::MAX as f64) as i64,
             positions: robot.unknown_positions(),
+            rates: robot.unknown_positions(),
             robot,
             query,
             map_config: map_config.clone(),
@@ -229,7 +257,20 @@ impl Tracker {
             last_stamp_ns: None,
             last_cloud_to_distance: None,
             sequences: HashMap::new(),
+            safety: None,
+            ahead: Placement::default(),
+            behind: Placement::default(),
         }
+    }
+
+    /// Every distance from now on comes with a verdict of `policy`.
+    pub fn set_safety(&mut self, policy: SafetyPolicy) {
+        self.safety = Some(SafetyMonitor::new(policy));
+    }
+
+    /// The safety policy, if any.
+    pub fn safety(&self) -> Option<&SafetyPolicy> {
+        self.safety.as_ref().map(SafetyMonitor::policy)
     }
 
     /// The robot tracked.
@@ -277,7 +318,9 @@ impl Tracker {
     ) -> (Arc<OccupancyMap>, Option<Distances>) {
         let revision = self.map.revision + 1;
         let old = std::mem::replace(&mut self.map, MapSnapshot::new(map, revision, now));
-        let answer = self.last_stamp_ns.map(|stamp| self.distances_at(stamp));
+        let answer = self
+            .last_stamp_ns
+            .map(|stamp| self.distances_at(stamp, now));
         (old.map, answer)
     }
 
@@ -321,9 +364,11 @@ impl Tracker {
             let seconds = newest.saturating_sub(input.stamp_ns) as f64 * 1e-9;
             return Err(Rejection::Older(seconds));
         }
+        let before = self.positions.clone();
         let result = joints::apply(&self.robot, &mut self.positions, input);
         match result {
             Ok(mut accepted) => {
+                self.update_rates(input, &before, behind.is_some());
                 self.last_joint_state_ns = Some(now.steady_ns);
                 if !accepted.ignored.is_empty() {
                     self.counters.joint_states_with_unknown_names += 1;
@@ -359,16 +404,43 @@ impl Tracker {
         self.counters.joint_states_dropped += 1;
     }
 
-    /// The `used` joint states applied since the last answer are answered: the last one's
-    /// positions stand at `stamp_ns` (into the history, the stamp of the distances); the ones
-    /// before it were superseded (skipped). Returns the distances to publish.
-    pub fn answer(&mut self, used: u64, stamp_ns: i64) -> Distances {
+    /// The rate of each joint `input` set: its velocity if given, else the difference of its
+    /// positions over their stamps; unknown without either (or when the clock was reset).
+    fn update_rates(&mut self, input: &JointInput, before: &JointPositions, clock_reset: bool) {
+        for (k, name) in input.names.iter().enumerate() {
+            let Some(j) = self.robot.tree().joint_index(name) else {
+                continue;
+            };
+            let given = input.velocities.get(k).copied().filter(|v| v.is_finite());
+            let rate = match (given, self.joint_stamps.get(j).copied().flatten()) {
+                (Some(v), _) => Some(v),
+                (None, Some(earlier)) if !clock_reset => {
+                    let seconds = input.stamp_ns.saturating_sub(earlier) as f64 * 1e-9;
+                    if seconds <= 0.0 {
+                        // The same stamp again: the rate stands.
+                        continue;
+                    }
+                    match (before.value(j), self.positions.value(j)) {
+                        (Some(p0), Some(p1)) => Some((p1 - p0) / seconds),
+                        _ => None,
+                    }
+                }
+                _ => None,
+            };
+            self.rates.set_value(j, rate);
+        }
+    }
+
+    /// The `used` joint states applied since the last answer are answered `now`: the last
+    /// one's positions stand at `stamp_ns` (into the history, the stamp of the distances); the
+    /// ones before it were superseded (skipped). Returns the distances to publish.
+    pub fn answer(&mut self, used: u64, stamp_ns: i64, now: Now) -> Distances {
         self.counters.joint_states_skipped += used.saturating_sub(1);
         if let Ok(mut history) = self.history.lock() {
             history.push(stamp_ns, self.positions.clone());
         }
         self.last_stamp_ns = Some(stamp_ns);
-        self.distances_at(stamp_ns)
+        self.distances_at(stamp_ns, now)
     }
 
     /// Counts the messages of `publisher` that never arrived before this one, `sequence`.
@@ -402,21 +474,130 @@ impl Tracker {
         }
     }
 
-    /// The distances of every cylinder at the last known positions, on the current map.
-    fn distances_at(&mut self, stamp_ns: i64) -> Distances {
+    /// The distances of every cylinder at the last known positions, on the current map, and
+    /// their verdict `now`.
+    fn distances_at(&mut self, stamp_ns: i64, now: Now) -> Distances {
         self.robot.place_into(&self.positions, &mut self.placement);
         let cylinders = PlacedCylinder::place_all(self.robot.cylinders(), &self.placement);
-        let report = if self.map.known {
-            self.query.run(&self.map.map, &cylinders)
+        let by_class = self
+            .safety
+            .as_ref()
+            .is_some_and(|s| s.policy().ssm.is_some());
+        let (report, classes) = if !self.map.known {
+            (DistanceReport::no_map(&cylinders), None)
+        } else if by_class {
+            let classes = self.query.run_by_class(&self.map.map, &cylinders);
+            (classes.nearest(), Some(classes))
         } else {
-            DistanceReport::no_map(&cylinders)
+            (self.query.run(&self.map.map, &cylinders), None)
         };
-        Distances {
+        let mut distances = Distances {
             stamp_ns,
             report,
             cylinders,
             map_revision: self.map.revision,
             margin: self.query.margin,
+            classes,
+            verdict: None,
+        };
+        distances.verdict = self.verdict(&distances, now);
+        distances
+    }
+
+    /// The verdict of `distances` at `now`.
+    fn verdict(&mut self, distances: &Distances, now: Now) -> Option<Verdict> {
+        let ssm = self.safety.as_ref()?.policy().ssm.is_some();
+        if ssm {
+            let ahead = self.positions.advanced(&self.rates, VELOCITY_STEP);
+            let behind = self.positions.advanced(&self.rates, -VELOCITY_STEP);
+            self.robot.place_into(&ahead, &mut self.ahead);
+            self.robot.place_into(&behind, &mut self.behind);
+        }
+        let observations: Vec<(&str, Vec<Observation>)> = self
+            .robot
+            .cylinders()
+            .iter()
+            .enumerate()
+            .map(|(c, cylinder)| {
+                let distance = &distances.report.cylinders[c];
+                let placed = !matches!(distance.status, Status::NoPose | Status::NoMap);
+                let observations = match &distances.classes {
+                    // A class the map has no cell of is nowhere: nothing to observe.
+                    Some(classes) if ssm && placed => [
+                        (
+                            Obstacle::Static,
+                            &classes.structure,
+                            self.map.map.has_structure(),
+                        ),
+                        (Obstacle::Sensed, &classes.sensed, self.map.map.has_sensed()),
+                    ]
+                    .into_iter()
+                    .filter(|(_, _, present)| *present)
+                    .map(|(obstacle, report, _)| {
+                        self.observation(c, obstacle, &report.cylinders[c])
+                    })
+                    .collect(),
+                    _ => vec![self.observation(c, Obstacle::Any, distance)],
+                };
+                (cylinder.name.as_str(), observations)
+            })
+            .collect();
+        let missing_joints: Vec<Vec<String>> = distances
+            .report
+            .cylinders
+            .iter()
+            .enumerate()
+            .map(|(c, d)| match d.status {
+                Status::NoPose => self
+                    .robot
+                    .joints_moving_cylinder(c)
+                    .filter(|j| self.positions.get(self.robot.tree(), j).is_none())
+                    .map(str::to_string)
+                    .collect(),
+                _ => Vec::new(),
+            })
+            .collect();
+        let situation = Situation {
+            stamp_ns: distances.stamp_ns,
+            joint_state_age: (now.stamp_ns.saturating_sub(distances.stamp_ns) as f64 * 1e-9)
+                .max(0.0),
+            map_age: now.seconds_since(self.map.updated_ns),
+            cylinders: &observations,
+            missing_joints: &missing_joints,
+        };
+        let monitor = self.safety.as_mut()?;
+        Some(monitor.assess(&situation, now.steady_ns))
+    }
+
+    /// One cylinder's distance to one class, with its approach speed when the rates allow.
+    fn observation(
+        &self,
+        cylinder: usize,
+        obstacle: Obstacle,
+        distance: &CylinderDistance,
+    ) -> Observation {
+        let pose = |placement: &Placement| {
+            placement
+                .world_from_cylinder
+                .get(cylinder)
+                .copied()
+                .flatten()
+        };
+        let approach_speed = match (pose(&self.placement), pose(&self.ahead), pose(&self.behind)) {
+            (Some(now), Some(ahead), Some(behind)) => Some(approach_speed(
+                &now,
+                &ahead,
+                &behind,
+                self.robot.cylinders()[cylinder].radius,
+                self.robot.cylinders()[cylinder].half_height,
+                distance,
+            )),
+            _ => None,
+        };
+        Observation {
+            obstacle,
+            distance: *distance,
+            approach_speed,
         }
     }
 
@@ -427,6 +608,43 @@ impl Tracker {
             .iter()
             .filter(|p| p.is_none())
             .count()
+    }
+}
+
+/// The speed of a cylinder's closest point towards its obstacle (clamped at 0; in contact, its
+/// whole speed), with the cylinder at `now` and [`VELOCITY_STEP`] ahead and behind; out of range,
+/// a bound of the speed of any point of the cylinder. m/s.
+fn approach_speed(
+    now: &Isometry3<f64>,
+    ahead: &Isometry3<f64>,
+    behind: &Isometry3<f64>,
+    radius: f64,
+    half_height: f64,
+    distance: &CylinderDistance,
+) -> f64 {
+    let velocity = |local: &nalgebra::Point3<f64>| -> Vector3<f64> {
+        (ahead * local - behind * local) / (2.0 * VELOCITY_STEP)
+    };
+    match &distance.closest {
+        Some(pair) => {
+            let local = now.inverse_transform_point(&pair.cylinder_point);
+            let v = velocity(&local);
+            let towards = pair.obstacle_point - pair.cylinder_point;
+            let length = towards.norm();
+            if distance.in_collision || length < 1e-12 {
+                v.norm()
+            } else {
+                v.dot(&towards).max(0.0) / length
+            }
+        }
+        None => {
+            // Velocity is affine over a rigid body: a point of the cylinder moves at most as fast
+            // as the faster end of its axis plus the radius times the angular speed.
+            let spin = (ahead.rotation * behind.rotation.inverse()).angle() / (2.0 * VELOCITY_STEP);
+            let ends = [half_height, -half_height]
+                .map(|z| velocity(&nalgebra::Point3::new(0.0, 0.0, z)).norm());
+            ends[0].max(ends[1]) + radius * spin
+        }
     }
 }
 

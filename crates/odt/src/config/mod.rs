@@ -19,7 +19,10 @@ use crate::map::{
     Aabb, CadMode, CadModel, CloudFilter, MapConfig, OccupancyModel, OccupancyParams,
 };
 use crate::robot::{PackageMap, RobotConfig, RobotModel};
-use crate::tracking::{CloudIntegrator, CloudPolicy, Now, Tracker, TrackerError};
+use crate::tracking::{
+    CloudIntegrator, CloudPolicy, Now, SafetyPolicy, Ssm, Tracker, TrackerError,
+};
+pub use crate::tracking::{Level, Thresholds};
 
 /// The node's name, and the section of the params file that configures ODT.
 pub const NODE_NAME: &str = "odt";
@@ -96,64 +99,23 @@ pub struct Config {
     pub safety: SafetyConfig,
 }
 
-/// The separation distances a verified motion must keep (ISO/TS 15066 speed and separation
-/// monitoring): a distance at or below a threshold violates it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Thresholds {
-    /// m; at or below: a warning.
-    pub warning: f64,
-    /// m, at most `warning`; at or below: a protective stop.
-    pub stop: f64,
-}
-
-/// Which threshold a distance is at or below.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Level {
-    /// At or below [`Thresholds::warning`].
-    Warning,
-    /// At or below [`Thresholds::stop`]: a protective stop.
-    Stop,
-}
-
-impl Level {
-    /// Every level, the milder first.
-    pub const ALL: [Level; 2] = [Level::Warning, Level::Stop];
-
-    /// The level's name in reports and plots: `warning` or `stop`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Level::Warning => "warning",
-            Level::Stop => "stop",
-        }
-    }
-}
-
-impl Thresholds {
-    /// The threshold of `level`, m.
-    pub fn distance(&self, level: Level) -> f64 {
-        match level {
-            Level::Warning => self.warning,
-            Level::Stop => self.stop,
-        }
-    }
-
-    /// A distance at or below the threshold of `level` violates it.
-    pub fn violates(&self, level: Level, distance: f64) -> bool {
-        distance <= self.distance(level)
-    }
-
-    /// The most severe level `distance` violates, if any.
-    pub fn violated(&self, distance: f64) -> Option<Level> {
-        Level::ALL
-            .into_iter()
-            .rev()
-            .find(|&level| self.violates(level, distance))
-    }
-}
-
-/// The thresholds of every cylinder: one pair for all, and the cylinders that have their own.
+/// How the safety verdict is reached: the constant thresholds of every cylinder (one pair for
+/// all, and the cylinders that have their own) or speed and separation monitoring, the
+/// hysteresis, and what makes it UNKNOWN.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SafetyConfig {
+    /// The timer's rate of the verdict, Hz.
+    pub rate: f64,
+    /// With clouds: a map older than this makes the verdict UNKNOWN, s.
+    pub max_map_age: f64,
+    /// A distance computation longer than this makes the verdict UNKNOWN, s.
+    pub watchdog: f64,
+    /// Leaving a state needs the distance above its threshold plus this, m.
+    pub hysteresis: f64,
+    /// ... for this long, s.
+    pub hold_time: f64,
+    /// Speed and separation monitoring instead of the constant thresholds.
+    pub ssm: Option<Ssm>,
     /// The thresholds of every cylinder without its own (`safety.warning_distance`,
     /// `safety.stop_distance`).
     pub default: Thresholds,
@@ -249,9 +211,36 @@ pub struct NodeConfig {
 impl Config {
     /// The tracker of this configuration: its robot and its map loaded now (with the map's
     /// loading warnings).
+    /// Its verdicts follow the safety policy of the configuration.
     pub fn tracker(&self, now: Now) -> Result<(Tracker, Vec<String>), TrackerError> {
         let timeout = self.node.joint_state_timeout;
-        Tracker::load(&self.robot, &self.map, self.distance, timeout, now)
+        let (mut tracker, warnings) =
+            Tracker::load(&self.robot, &self.map, self.distance, timeout, now)?;
+        let policy = self.safety_policy(
+            &tracker
+                .robot()
+                .cylinders()
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>(),
+        );
+        tracker.set_safety(policy);
+        Ok((tracker, warnings))
+    }
+
+    /// The safety policy for the cylinders called `cylinders`, in description order.
+    pub fn safety_policy(&self, cylinders: &[&str]) -> SafetyPolicy {
+        let safety = &self.safety;
+        SafetyPolicy {
+            thresholds: cylinders.iter().map(|c| safety.thresholds(c)).collect(),
+            ssm: safety.ssm.clone(),
+            hysteresis: safety.hysteresis,
+            hold_time: safety.hold_time,
+            joint_state_timeout: self.node.joint_state_timeout,
+            max_map_age: (!self.clouds.topics.is_empty()).then_some(safety.max_map_age),
+            watchdog: safety.watchdog,
+            margin: self.distance.margin,
+        }
     }
 
     /// How this configuration puts depth clouds into the map of `robot` (loaded from it).
@@ -314,7 +303,7 @@ fn threshold(
     p: &mut ParamReader,
     param: &Param<schema::Double>,
     entry: Option<(&str, f64)>,
-    margin: f64,
+    (margin, hysteresis): (f64, f64),
     ceiling: Option<(&str, f64)>,
 ) -> Result<(String, f64), ConfigError> {
     let name = entry.map_or(param.name.to_string(), |(e, _)| param.name_for(e));
@@ -322,12 +311,13 @@ fn threshold(
         None => p.read(param)?,
         Some((e, default)) => p.read_entry_or(param, e, default)?,
     };
-    if value > margin {
+    if value + hysteresis > margin {
         return Err(p.refuse(
             &name,
             format!(
-                "{value} m is beyond distance.max_distance ({margin} m): distances beyond the \
-             margin are not computed, so the threshold could not be checked"
+                "{value} m plus safety.hysteresis ({hysteresis} m) is beyond distance.max_distance \
+                ({margin} m): distances beyond the margin are not computed, so the threshold, or \
+                leaving it, could not be checked"
             ),
         ));
     }
@@ -341,7 +331,7 @@ fn threshold(
 fn thresholds(
     p: &mut ParamReader,
     entry: Option<(&str, Thresholds)>,
-    margin: f64,
+    margin: (f64, f64),
 ) -> Result<Thresholds, ConfigError> {
     let (warning_param, stop_param) = match entry {
         None => (
@@ -367,19 +357,85 @@ fn thresholds(
 }
 
 fn safety_config(p: &mut ParamReader, margin: f64) -> Result<SafetyConfig, ConfigError> {
-    let default = thresholds(p, None, margin)?;
+    let hysteresis = p.read(&schema::SAFETY_HYSTERESIS)?;
+    let rate = p.read(&schema::SAFETY_RATE)?;
+    let max_map_age = p.read(&schema::SAFETY_MAX_MAP_AGE)?;
+    let watchdog = p.read(&schema::SAFETY_WATCHDOG)?;
+    let hold_time = p.read(&schema::SAFETY_HOLD_TIME)?;
+    let ssm = ssm_config(p)?;
+    // With SSM the constant thresholds are not in force: the margin does not bound them.
+    let bound = if ssm.is_some() {
+        (f64::INFINITY, 0.0)
+    } else {
+        (margin, hysteresis)
+    };
+    let default = thresholds(p, None, bound)?;
     let names = p.read(&schema::SAFETY_CYLINDERS)?;
     let names_origin = p.origin(schema::SAFETY_CYLINDERS.name);
     let mut cylinders = Vec::with_capacity(names.len());
     for name in names {
-        let own = thresholds(p, Some((&name, default)), margin)?;
+        let own = thresholds(p, Some((&name, default)), bound)?;
         cylinders.push((name, own));
     }
     Ok(SafetyConfig {
+        rate,
+        max_map_age,
+        watchdog,
+        hysteresis,
+        hold_time,
+        ssm,
         default,
         cylinders,
         names_origin,
     })
+}
+
+/// Speed and separation monitoring's parameters, if it is enabled (read either way: a typo in
+/// them is caught whether or not it is on).
+fn ssm_config(p: &mut ParamReader) -> Result<Option<Ssm>, ConfigError> {
+    let enabled = p.read(&schema::SSM_ENABLED)?;
+    let speeds = p.read(&schema::SSM_STOPPING_SPEEDS)?;
+    let distances = p.read(&schema::SSM_STOPPING_DISTANCES)?;
+    if speeds.len() != distances.len() {
+        return Err(p.refuse(
+            schema::SSM_STOPPING_DISTANCES.name,
+            format!(
+                "{} distances for {} speeds in safety.ssm.stopping_speeds: one per speed",
+                distances.len(),
+                speeds.len()
+            ),
+        ));
+    }
+    if speeds.len() == 1 {
+        return Err(p.refuse(
+            schema::SSM_STOPPING_SPEEDS.name,
+            "a stopping table needs at least two rows (or none)".into(),
+        ));
+    }
+    if speeds.first().is_some_and(|&v| v != 0.0) || speeds.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(p.refuse(
+            schema::SSM_STOPPING_SPEEDS.name,
+            format!("{speeds:?}: the speeds must increase strictly from 0"),
+        ));
+    }
+    if distances.windows(2).any(|w| w[1] < w[0]) {
+        return Err(p.refuse(
+            schema::SSM_STOPPING_DISTANCES.name,
+            format!("{distances:?}: a stopping distance may not decrease with speed"),
+        ));
+    }
+    let ssm = Ssm {
+        reaction_time: p.read(&schema::SSM_REACTION_TIME)?,
+        stopping_time: p.read(&schema::SSM_STOPPING_TIME)?,
+        stopping_distances: speeds.into_iter().zip(distances).collect(),
+        human_speed: p.read(&schema::SSM_HUMAN_SPEED)?,
+        iso13855_speed: p.read(&schema::SSM_ISO13855_SPEED)?,
+        intrusion_distance: p.read(&schema::SSM_INTRUSION_DISTANCE)?,
+        sensor_uncertainty: p.read(&schema::SSM_SENSOR_UNCERTAINTY)?,
+        robot_uncertainty: p.read(&schema::SSM_ROBOT_UNCERTAINTY)?,
+        warning_margin: p.read(&schema::SSM_WARNING_MARGIN)?,
+    };
+    Ok(enabled.then_some(ssm))
 }
 
 fn cloud_config(p: &mut ParamReader) -> Result<CloudConfig, ConfigError> {

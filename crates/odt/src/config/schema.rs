@@ -21,6 +21,8 @@ pub enum Unit {
     Second,
     /// Per second.
     Hertz,
+    /// Metres per second.
+    MetrePerSecond,
     /// Points per square metre.
     PerSquareMetre,
 }
@@ -34,6 +36,7 @@ impl Unit {
             Unit::Radian => "rad",
             Unit::Second => "s",
             Unit::Hertz => "Hz",
+            Unit::MetrePerSecond => "m/s",
             Unit::PerSquareMetre => "1/m²",
         }
     }
@@ -225,6 +228,10 @@ pub struct Doubles<const N: usize> {
 /// An array of exactly `N` finite doubles, or `[]` (the default) for none.
 #[derive(Clone, Copy, Debug)]
 pub struct OptionalDoubles<const N: usize>;
+
+/// Any number of finite doubles, each at least 0; `[]` (the default) for none.
+#[derive(Clone, Copy, Debug)]
+pub struct DoubleList;
 
 /// An array of strings, `[]` by default. A list of named entries (`entries` is `Some`) gives each
 /// entry NAME the template parameters `ENTRIES.NAME.*`, e.g. `map.cad.models` and `map.cad.*.file`.
@@ -491,6 +498,36 @@ impl<const N: usize> Kind for OptionalDoubles<N> {
     }
 }
 
+impl Kind for DoubleList {
+    type Value = Vec<f64>;
+    fn default_value(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn convert(&self, value: &ParamValue, _: &ParamOrigin) -> Result<Vec<f64>, Refusal> {
+        let values: Vec<f64> = match value {
+            ParamValue::DoubleArray(v) => v.clone(),
+            ParamValue::IntegerArray(v) => v.iter().map(|&i| i as f64).collect(),
+            ParamValue::EmptyArray => Vec::new(),
+            _ => return Err(type_refusal("an array of doubles")),
+        };
+        match values.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+            Some(bad) => Err(Refusal::Value(format!(
+                "every value must be a finite number >= 0, got {bad}"
+            ))),
+            None => Ok(values),
+        }
+    }
+    fn ros_type(&self) -> RosType {
+        RosType::DoubleArray
+    }
+    fn default_param(&self) -> ParamValue {
+        ParamValue::EmptyArray
+    }
+    fn constraint(&self) -> Option<String> {
+        Some("values >= 0, or [] for none".into())
+    }
+}
+
 impl Kind for Strings {
     type Value = Vec<String>;
     fn default_value(&self) -> Vec<String> {
@@ -746,7 +783,7 @@ schema! {
          (rmw_fastrtps_cpp, ROS 2's default) or \"cyclonedds\" (rmw_cyclonedds_cpp).";
     NODE_JOINT_STATE_TIMEOUT: Double = "node.joint_state_timeout", Second,
         Double { default: 0.5, low: Bound::Excluded(0.0), high: Bound::Unbounded },
-        "No joint state for longer than this is a WARN on /diagnostics.";
+        "No joint state for longer than this is a WARN on /diagnostics and makes the safety verdict UNKNOWN.";
     NODE_MARKER_RATE: Double = "node.marker_rate", Hertz, Double { default: 10.0, ..AT_LEAST_0 },
         "distance_markers (RViz) are published at most this often; 0: never.";
     CLOUDS_TOPICS: Strings = "clouds.topics", None, Strings { entries: None },
@@ -785,11 +822,28 @@ schema! {
         Double { default: 2.0, low: Bound::Excluded(0.0), high: Bound::Unbounded },
         "No cloud integrated for longer than this (the map is that old: the clouds stopped, or none can be \
          placed) is a WARN on /diagnostics and in the log.";
+    SAFETY_RATE: Double = "safety.rate", Hertz,
+        Double { default: 50.0, low: Bound::Excluded(0.0), high: Bound::Included(1000.0) },
+        "The verdict on the safety topic is also published this often on a timer of its own, so that it never \
+         goes quiet; the topic offers a Deadline QoS of twice the period.";
+    SAFETY_MAX_MAP_AGE: Double = "safety.max_map_age", Second,
+        Double { default: 1.0, low: Bound::Excluded(0.0), high: Bound::Unbounded },
+        "With clouds: a map that has not changed for longer than this (no cloud integrated) makes the verdict \
+         UNKNOWN.";
+    SAFETY_WATCHDOG: Double = "safety.watchdog", Second,
+        Double { default: 0.25, low: Bound::Excluded(0.0), high: Bound::Unbounded },
+        "A distance computation that has not finished after this long makes the timer's verdict UNKNOWN.";
+    SAFETY_HYSTERESIS: Double = "safety.hysteresis", Metre, Double { default: 0.02, ..AT_LEAST_0 },
+        "Leaving PROTECTIVE_STOP or WARNING needs the distance above the threshold plus this, for \
+         safety.hold_time; entering is immediate.";
+    SAFETY_HOLD_TIME: Double = "safety.hold_time", Second, Double { default: 0.5, ..AT_LEAST_0 },
+        "How long the distance must stay above the threshold plus safety.hysteresis to leave a state.";
     SAFETY_WARNING_DISTANCE: Double = "safety.warning_distance", Metre, AT_LEAST_0,
-        "A cylinder's distance at or below this is a warning (`odt replay`, the demo); for every cylinder \
-         without its own; at most distance.max_distance.";
+        "Without SSM: a cylinder's distance at or below this is a WARNING; for every cylinder without its own; \
+         at most distance.max_distance minus safety.hysteresis.";
     SAFETY_STOP_DISTANCE: Double = "safety.stop_distance", Metre, AT_LEAST_0,
-        "A cylinder's distance at or below this is a protective stop; at most safety.warning_distance.";
+        "Without SSM: a cylinder's distance at or below this is a PROTECTIVE_STOP; at most \
+         safety.warning_distance.";
     SAFETY_CYLINDERS: Strings = "safety.cylinders.names", None,
         Strings { entries: Some("safety.cylinders") },
         "Cylinders with thresholds of their own; each NAME has safety.cylinders.NAME.warning_distance and \
@@ -798,6 +852,39 @@ schema! {
         inherits "safety.warning_distance", "The cylinder's warning distance.";
     CYLINDER_STOP_DISTANCE: Double = "safety.cylinders.*.stop_distance", Metre, AT_LEAST_0,
         inherits "safety.stop_distance", "The cylinder's stop distance.";
+    SSM_ENABLED: Bool = "safety.ssm.enabled", None, Bool { default: false },
+        "Speed and separation monitoring (ISO/TS 15066, 5.5.4): each cylinder's thresholds are the protective \
+         separation distance S_p = S_h + S_r + S_s + C + Z_d + Z_r to static and to sensed obstacles, from its \
+         speed towards them, instead of the constant distances.";
+    SSM_REACTION_TIME: Double = "safety.ssm.reaction_time", Second, Double { default: 0.1, ..AT_LEAST_0 },
+        "T_r (ISO/TS 15066, 5.5.4): the robot system's reaction time; ODT adds its own delay, the joint \
+         state's age at publication and, for sensed obstacles, the map's age.";
+    SSM_STOPPING_TIME: Double = "safety.ssm.stopping_time", Second, Double { default: 0.3, ..AT_LEAST_0 },
+        "T_s (ISO/TS 15066, 5.5.4; ISO 10218-1, Annex B): the robot's stopping time; S_s = v_r T_s without a \
+         stopping table.";
+    SSM_STOPPING_SPEEDS: DoubleList = "safety.ssm.stopping_speeds", MetrePerSecond, DoubleList,
+        "Speeds of the stopping table, increasing from 0 (ISO 10218-1, Annex B); with \
+         safety.ssm.stopping_distances, S_s is linearly interpolated in it (beyond the last speed, the last \
+         segment goes on). []: no table.";
+    SSM_STOPPING_DISTANCES: DoubleList = "safety.ssm.stopping_distances", Metre, DoubleList,
+        "Stopping distances of the table, one per speed, not decreasing.";
+    SSM_HUMAN_SPEED: Double = "safety.ssm.human_speed", MetrePerSecond,
+        Double { default: 1.6, ..AT_LEAST_0 },
+        "v_h (ISO/TS 15066, 5.5.4; ISO 13855): the assumed human speed; S_h = v_h (T_r + T_s).";
+    SSM_ISO13855_SPEED: Bool = "safety.ssm.iso13855_speed", None, Bool { default: false },
+        "ISO 13855's rule: v_h = 2.0 m/s where S_p with it is at most 0.5 m, else safety.ssm.human_speed.";
+    SSM_INTRUSION_DISTANCE: Double = "safety.ssm.intrusion_distance", Metre,
+        Double { default: 0.1, ..AT_LEAST_0 },
+        "C (ISO/TS 15066, 5.5.4; ISO 13855): how far a body part can reach past the sensing before it is \
+         detected; sensed obstacles only.";
+    SSM_SENSOR_UNCERTAINTY: Double = "safety.ssm.sensor_uncertainty", Metre,
+        Double { default: 0.05, ..AT_LEAST_0 },
+        "Z_d (ISO/TS 15066, 5.5.4): position uncertainty of the sensing; sensed obstacles only.";
+    SSM_ROBOT_UNCERTAINTY: Double = "safety.ssm.robot_uncertainty", Metre,
+        Double { default: 0.02, ..AT_LEAST_0 },
+        "Z_r (ISO/TS 15066, 5.5.4): position uncertainty of the robot; every obstacle.";
+    SSM_WARNING_MARGIN: Double = "safety.ssm.warning_margin", Metre, Double { default: 0.2, ..AT_LEAST_0 },
+        "With SSM: a WARNING at or below S_p plus this.";
 }
 
 /// Every parameter's name in the schema's order, a list of named entries followed by its
@@ -911,9 +998,11 @@ pub const GROUPS: &[(&str, &str)] = &[
     ),
     (
         "safety",
-        "Separation distances a verified motion must keep (`odt replay`, the demo's table), the ISO/TS 15066 \
-         speed and separation idea with fixed distances: 0 <= stop_distance <= warning_distance <= \
-         distance.max_distance.",
+        "The safety verdict (the node's safety topic, `odt replay`, the demo): OK, WARNING, PROTECTIVE_STOP or \
+         UNKNOWN, from constant distances per cylinder (0 <= stop_distance <= warning_distance <= \
+         distance.max_distance - hysteresis) or from speed and separation monitoring (safety.ssm). For \
+         monitoring, verification and a safety controller's plausibility checks: ODT is not a safety-rated \
+         function.",
     ),
 ];
 

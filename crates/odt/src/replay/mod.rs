@@ -199,7 +199,7 @@ impl Replayer {
                         })
                     }
                 }
-                let distances = self.tracker.answer(1, state.header.stamp.nanos());
+                let distances = self.tracker.answer(1, state.header.stamp.nanos(), now);
                 // The report's time: the stamp, or where there is none, the recording's time.
                 let time_ns = if distances.stamp_ns == 0 {
                     time_ns

@@ -87,6 +87,7 @@ pub const TYPE_NAMES: &[&str] = &[
     "sensor_msgs/msg/JointState",
     "odt_msgs/msg/CylinderDistance",
     "odt_msgs/msg/DistanceArray",
+    "odt_msgs/msg/SafetyState",
     "visualization_msgs/msg/MarkerArray",
     "diagnostic_msgs/msg/DiagnosticArray",
     "sensor_msgs/msg/PointCloud2",
@@ -117,6 +118,7 @@ pub fn roundtrip(type_name: &str, bytes: &[u8]) -> Result<(serde_json::Value, Ve
         "sensor_msgs/msg/JointState" => roundtrip_as::<msg::JointState>(bytes, type_name),
         "odt_msgs/msg/CylinderDistance" => roundtrip_as::<msg::CylinderDistance>(bytes, type_name),
         "odt_msgs/msg/DistanceArray" => roundtrip_as::<msg::DistanceArray>(bytes, type_name),
+        "odt_msgs/msg/SafetyState" => roundtrip_as::<msg::SafetyState>(bytes, type_name),
         "visualization_msgs/msg/MarkerArray" => roundtrip_as::<msg::MarkerArray>(bytes, type_name),
         "diagnostic_msgs/msg/DiagnosticArray" => {
             roundtrip_as::<msg::DiagnosticArray>(bytes, type_name)

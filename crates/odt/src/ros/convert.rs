@@ -2,10 +2,10 @@
 
 use crate::distance::{CylinderDistance, Status};
 use crate::robot::Cylinder;
-use crate::tracking::{Distances, JointInput, StampedTransform};
+use crate::tracking::{Distances, JointInput, StampedTransform, Verdict};
 
 use super::msg::{
-    self, ColorRGBA, DistanceArray, Header, JointState, Marker, MarkerArray, Point,
+    self, ColorRGBA, DistanceArray, Header, JointState, Marker, MarkerArray, Point, SafetyState,
     TransformStamped, Vector3,
 };
 
@@ -76,6 +76,32 @@ impl DistanceArray {
             voxels_in_region: u32::try_from(report.voxels_in_region).unwrap_or(u32::MAX),
             map_revision: distances.map_revision,
             latency: 0.0,
+        }
+    }
+}
+
+impl SafetyState {
+    /// A verdict on `cylinders` (the robot's, in order) as `odt_msgs/SafetyState` in
+    /// `frame_id`.
+    pub fn new(verdict: &Verdict, cylinders: &[Cylinder], frame_id: &str) -> Self {
+        Self {
+            header: Header {
+                stamp: msg::Time::from_nanos(verdict.stamp_ns),
+                frame_id: frame_id.into(),
+            },
+            state: verdict.state as u8,
+            cylinder: verdict
+                .cylinder
+                .and_then(|c| cylinders.get(c))
+                .map_or(String::new(), |c| c.name.clone()),
+            obstacle: verdict
+                .obstacle
+                .map_or(String::new(), |o| o.name().to_string()),
+            distance: verdict.distance,
+            threshold: verdict.threshold,
+            joint_state_age: verdict.joint_state_age,
+            map_age: verdict.map_age,
+            reasons: verdict.reasons.clone(),
         }
     }
 }

@@ -381,6 +381,30 @@ pub struct DistanceArray {
 }
 ros_message!(DistanceArray, "odt_msgs", "DistanceArray");
 
+/// `odt_msgs/msg/SafetyState`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SafetyState {
+    /// The joint state's stamp (a timer's message: the node's clock); the world frame.
+    pub header: Header,
+    /// OK (0), WARNING (1), PROTECTIVE_STOP (2) or UNKNOWN (3).
+    pub state: u8,
+    /// The cylinder that decided it; empty if none did.
+    pub cylinder: String,
+    /// The class of the obstacle that decided it: `static`, `sensed` or `any`; empty if none.
+    pub obstacle: String,
+    /// That cylinder's distance to it, m; NaN if none, +inf out of range.
+    pub distance: f64,
+    /// The threshold in force that decided it, m; NaN if none.
+    pub threshold: f64,
+    /// The age of the last joint state at publication, s; NaN before any.
+    pub joint_state_age: f64,
+    /// The map's age at publication (since it last changed), s.
+    pub map_age: f64,
+    /// Every cause of a state other than OK.
+    pub reasons: Vec<String>,
+}
+ros_message!(SafetyState, "odt_msgs", "SafetyState");
+
 /// `odt_msgs/srv/SaveMap` request.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SaveMapRequest {

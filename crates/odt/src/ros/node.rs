@@ -16,7 +16,8 @@ use crate::config::schema::Declared;
 use crate::config::Config;
 use crate::map::OccupancyMap;
 use crate::tracking::{
-    name_list, CloudStats, Distances, MapUpdater, SystemClock, Tracker, TrackerError,
+    name_list, CloudStats, Distances, LastVerdict, MapUpdater, SafetyPolicy, SystemClock, Tracker,
+    TrackerError,
 };
 
 use super::dds::{self, publisher, qos, reliable, subscription, DdsSettings, DdsThreads};
@@ -24,7 +25,7 @@ use super::diagnostics;
 use super::log::{forward_dependency_logs, DependencyLine, DependencyLines, Logger};
 use super::msg::{
     wall_nanos, DiagnosticArray, DistanceArray, Empty, Header, JointState, MarkerArray,
-    ParameterEvent, PointCloud2, SaveMapRequest, SaveMapResponse, TFMessage, Time,
+    ParameterEvent, PointCloud2, SafetyState, SaveMapRequest, SaveMapResponse, TFMessage, Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
 use super::parameters::{events_publisher, ParameterServers, ParameterTable};
@@ -101,6 +102,90 @@ pub trait Outputs {
     fn markers(&mut self, message: MarkerArray) -> Result<(), String>;
     /// Publishes on `/diagnostics`.
     fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String>;
+    /// Publishes on `safety` (in the node's namespace).
+    fn safety(&mut self, message: SafetyState) -> Result<(), String>;
+}
+
+/// What the distance path and the safety timer share: the last verdict and the times it
+/// depends on, and the publisher of `safety` (replaced when DDS is rebuilt).
+#[derive(Default)]
+pub struct SafetyShared {
+    last: Mutex<Option<LastVerdict>>,
+    publisher: Mutex<Option<ros2_client::dds::Publisher<SafetyState>>>,
+    /// Verdicts the timer could not publish.
+    not_sent: std::sync::atomic::AtomicU64,
+}
+
+impl SafetyShared {
+    /// Nothing verified yet, on a map that became current at steady `map_updated_ns`.
+    fn new(map_updated_ns: i64) -> Self {
+        Self {
+            last: Mutex::new(Some(LastVerdict {
+                verdict: None,
+                joint_state_stamp_ns: None,
+                joint_state_ns: None,
+                computing_since_ns: None,
+                map_updated_ns,
+            })),
+            ..Self::default()
+        }
+    }
+
+    fn update(&self, change: impl FnOnce(&mut LastVerdict)) {
+        if let Ok(mut last) = self.last.lock() {
+            if let Some(last) = last.as_mut() {
+                change(last);
+            }
+        }
+    }
+
+    fn publish(&self, message: SafetyState) -> Result<(), String> {
+        match self.publisher.lock() {
+            Ok(publisher) => match publisher.as_ref() {
+                Some(p) => p.publish(message).map_err(|e| e.to_string()),
+                None => Err("no publisher (DDS is being rebuilt)".into()),
+            },
+            Err(_) => Err("the publisher's lock is poisoned".into()),
+        }
+    }
+}
+
+/// The safety timer: every `period`, the verdict from the clock alone (UNKNOWN when joint
+/// states stopped, the distances hang, or the map is too old) on `safety`, until `stop` closes.
+fn safety_timer(
+    shared: Arc<SafetyShared>,
+    policy: SafetyPolicy,
+    clock: SystemClock,
+    cylinders: Vec<crate::robot::Cylinder>,
+    frame: String,
+    period: Duration,
+    stop: smol::channel::Receiver<()>,
+) {
+    let mut next = std::time::Instant::now() + period;
+    loop {
+        let stopped = smol::block_on(async {
+            futures::select! {
+                _ = stop.recv().fuse() => true,
+                _ = FutureExt::fuse(smol::Timer::at(next)) => false,
+            }
+        });
+        if stopped {
+            return;
+        }
+        // A late wake-up does not bunch the ticks that were missed.
+        next = (next + period).max(std::time::Instant::now());
+        let last = shared.last.lock().ok().and_then(|l| l.clone());
+        let Some(last) = last else { continue };
+        let verdict = policy.verdict_between(&last, clock.now());
+        if shared
+            .publish(SafetyState::new(&verdict, &cylinders, &frame))
+            .is_err()
+        {
+            shared
+                .not_sent
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
 }
 
 /// When what a publication answers arrived: DDS's reception (wall ns), or the node's steady time.
@@ -145,6 +230,9 @@ pub struct Node<O> {
     /// Times the node rebuilt its DDS, and that many up to the last diagnostics report.
     dds_rebuilds: u64,
     dds_rebuilds_at_last_report: u64,
+    /// Shared with the safety timer.
+    safety: Arc<SafetyShared>,
+    safety_not_sent_at_last_report: u64,
 }
 
 impl<O: Outputs> Node<O> {
@@ -179,8 +267,25 @@ impl<O: Outputs> Node<O> {
             hardware_id,
             dds_rebuilds: 0,
             dds_rebuilds_at_last_report: 0,
+            safety: Arc::new(SafetyShared::new(tracker.map().updated_ns)),
+            safety_not_sent_at_last_report: 0,
             tracker,
         }
+    }
+
+    /// What the node shares with its safety timer.
+    pub fn safety_shared(&self) -> Arc<SafetyShared> {
+        self.safety.clone()
+    }
+
+    /// Runs `compute` (a distance computation) with the safety timer's watchdog on it.
+    fn watched<T>(&mut self, compute: impl FnOnce(&mut Tracker, crate::tracking::Now) -> T) -> T {
+        let now = self.clock.now();
+        self.safety
+            .update(|last| last.computing_since_ns = Some(now.steady_ns));
+        let result = compute(&mut self.tracker, now);
+        self.safety.update(|last| last.computing_since_ns = None);
+        result
     }
 
     /// The tracking the node drives.
@@ -258,7 +363,7 @@ impl<O: Outputs> Node<O> {
     /// last answer, the last of them stamped `stamp`.
     fn answer(&mut self, used: u64, stamp: Time, since: Since) {
         self.last_since = Some(since);
-        let distances = self.tracker.answer(used, stamp.nanos());
+        let distances = self.watched(|tracker, now| tracker.answer(used, stamp.nanos(), now));
         self.publish(&distances, since);
     }
 
@@ -268,7 +373,7 @@ impl<O: Outputs> Node<O> {
         if update.generation != self.generation {
             return;
         }
-        let (replaced, answer) = self.tracker.map_changed(update.map, self.clock.now());
+        let (replaced, answer) = self.watched(|tracker, now| tracker.map_changed(update.map, now));
         if let Some(link) = &self.sensing {
             let _ = link.recycle.try_send(replaced);
         }
@@ -314,8 +419,7 @@ impl<O: Outputs> Node<O> {
                 generation: self.generation,
             });
         }
-        let now = self.clock.now();
-        match self.tracker.clear_map(now) {
+        match self.watched(|tracker, now| tracker.clear_map(now)) {
             Ok(answer) => {
                 let text = format!(
                     "~/clear_map: map cleared, revision {}: NO_MAP until it has data again",
@@ -361,6 +465,21 @@ impl<O: Outputs> Node<O> {
             self.log
                 .throttled("stale_map", LogLevel::Warn, &format!("clouds: {warning}"));
         }
+        let not_sent = self
+            .safety
+            .not_sent
+            .load(std::sync::atomic::Ordering::Relaxed);
+        if not_sent > self.safety_not_sent_at_last_report {
+            self.log.throttled(
+                "safety_timer",
+                LogLevel::Error,
+                &format!(
+                    "safety: the timer could not publish {} verdicts since the last report",
+                    not_sent - self.safety_not_sent_at_last_report
+                ),
+            );
+        }
+        self.safety_not_sent_at_last_report = not_sent;
         self.dropped_at_last_report = self.tracker.counters().joint_states_dropped;
         self.dds_rebuilds_at_last_report = self.dds_rebuilds;
         self.latencies.clear();
@@ -452,6 +571,25 @@ impl<O: Outputs> Node<O> {
         };
         let header = message.header.clone();
         self.latencies.push(message.latency);
+        if let Some(verdict) = &distances.verdict {
+            let state =
+                SafetyState::new(verdict, self.tracker.robot().cylinders(), &self.world_frame);
+            let joint_state_ns = self.tracker.last_joint_state_ns();
+            let map_updated_ns = self.tracker.map().updated_ns;
+            self.safety.update(|last| {
+                last.verdict = Some(verdict.clone());
+                last.joint_state_stamp_ns = Some(distances.stamp_ns);
+                last.joint_state_ns = joint_state_ns;
+                last.map_updated_ns = map_updated_ns;
+            });
+            if let Err(e) = self.outputs.safety(state) {
+                self.log.throttled(
+                    "safety",
+                    LogLevel::Error,
+                    &format!("safety: could not publish: {e}"),
+                );
+            }
+        }
         let sent = self.outputs.distances(message);
         self.tracker.published(sent.is_ok());
         if let Err(e) = sent {
@@ -484,6 +622,8 @@ struct Publishers {
     distances: ros2_client::dds::Publisher<DistanceArray>,
     markers: ros2_client::dds::Publisher<MarkerArray>,
     diagnostics: ros2_client::dds::Publisher<DiagnosticArray>,
+    /// The `safety` publisher is the timer's too.
+    safety: Arc<SafetyShared>,
 }
 
 impl Outputs for Publishers {
@@ -495,6 +635,9 @@ impl Outputs for Publishers {
     }
     fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String> {
         self.diagnostics.publish(message).map_err(|e| e.to_string())
+    }
+    fn safety(&mut self, message: SafetyState) -> Result<(), String> {
+        self.safety.publish(message)
     }
 }
 
@@ -525,7 +668,11 @@ struct Connected {
 
 /// A participant in the settings' domain and, on it, the node with every topic, service and
 /// thread it serves.
-fn connect(config: &Config, settings: &NodeSettings) -> Result<Connected, NodeError> {
+fn connect(
+    config: &Config,
+    settings: &NodeSettings,
+    safety: &Arc<SafetyShared>,
+) -> Result<Connected, NodeError> {
     let names = &settings.names;
     let before = DdsThreads::running();
     let context = settings.dds.context()?;
@@ -543,10 +690,19 @@ fn connect(config: &Config, settings: &NodeSettings) -> Result<Connected, NodeEr
         "joint_states",
         qos(Reliability::BestEffort, 100),
     )?;
+    // Keep last 1 (only the newest verdict counts), and a deadline of two timer periods: a
+    // subscriber that requests at least that is told when the verdicts stop.
+    let deadline = Duration::from_secs_f64(2.0 / config.safety.rate);
+    let safety_qos = reliable(1).deadline(Some(deadline));
+    let safety_publisher = publisher(&mut ros_node, names, "safety", safety_qos)?;
+    if let Ok(mut slot) = safety.publisher.lock() {
+        *slot = Some(safety_publisher);
+    }
     let outputs = Publishers {
         distances: publisher(&mut ros_node, names, "distances", reliable(10))?,
         markers: publisher(&mut ros_node, names, "distance_markers", reliable(1))?,
         diagnostics: publisher(&mut ros_node, names, "/diagnostics", reliable(10))?,
+        safety: safety.clone(),
     };
     let sensing = sensing_endpoints(&mut ros_node, names, config)?;
     let mapping = dds::service_mapping(config.node.service_mapping);
@@ -695,12 +851,13 @@ pub fn run(
     let clock = SystemClock::default();
     let dependency_lines = forward_dependency_logs(settings.log_level);
     let (tracker, map_warnings) = config.tracker(clock.now())?;
+    let safety = Arc::new(SafetyShared::new(tracker.map().updated_ns));
     let Connected {
         mut connection,
         outputs,
         sink,
         sensing: endpoints,
-    } = connect(config, settings)?;
+    } = connect(config, settings, &safety)?;
     let log = Logger::new(sink, settings.log_level);
     let (update_sender, map_updates) = smol::channel::bounded(1);
     let (warning_sender, sensing_warnings) = smol::channel::bounded(64);
@@ -729,6 +886,24 @@ pub fn run(
         settings.names.node.clone(),
     );
     node.sensing = sensing;
+    node.safety = safety.clone();
+    let (safety_stop, stop) = smol::channel::bounded::<()>(1);
+    let timer = match node.tracker().safety() {
+        Some(policy) => {
+            let (policy, cylinders) = (policy.clone(), node.tracker().robot().cylinders().to_vec());
+            let frame = config.robot.world_frame.clone();
+            let period = Duration::from_secs_f64(1.0 / config.safety.rate);
+            Some(
+                std::thread::Builder::new()
+                    .name("odt safety".into())
+                    .spawn(move || {
+                        safety_timer(safety, policy, clock, cylinders, frame, period, stop)
+                    })
+                    .map_err(|e| NodeError::Dds(format!("starting the safety timer: {e}")))?,
+            )
+        }
+        None => None,
+    };
     for warning in &map_warnings {
         node.log(LogLevel::Warn, &format!("map: {warning}"));
     }
@@ -775,6 +950,10 @@ pub fn run(
         }
     }
     node.log(LogLevel::Info, "shutting down");
+    drop(safety_stop);
+    if let Some(timer) = timer {
+        let _ = timer.join();
+    }
     if let Some(link) = node.sensing.take() {
         // Closing its command channel ends the sensing thread after the cloud in hand.
         drop(link.commands);
@@ -793,7 +972,7 @@ fn reconnect(
 ) -> Option<Connection> {
     loop {
         let started = std::time::Instant::now();
-        match connect(config, settings) {
+        match connect(config, settings, &node.safety) {
             Ok(connected) => {
                 node.on_dds_rebuilt(
                     connected.outputs,
@@ -966,6 +1145,7 @@ mod tests {
     struct Recorder {
         distances: Arc<Mutex<Vec<DistanceArray>>>,
         diagnostics: Arc<Mutex<Vec<DiagnosticArray>>>,
+        safety: Arc<Mutex<Vec<SafetyState>>>,
         /// Refuse the distances, as a full reliable window does.
         refuse: bool,
     }
@@ -983,6 +1163,10 @@ mod tests {
         }
         fn diagnostics(&mut self, message: DiagnosticArray) -> Result<(), String> {
             self.diagnostics.lock().unwrap().push(message);
+            Ok(())
+        }
+        fn safety(&mut self, message: SafetyState) -> Result<(), String> {
+            self.safety.lock().unwrap().push(message);
             Ok(())
         }
     }

@@ -1,0 +1,304 @@
+"""The safety verdict on the node's `safety` topic (odt_msgs/SafetyState), at the wire level: speed and separation
+monitoring against the protective separation distance of ISO/TS 15066 (5.5.4) written out here, with the
+cylinders' velocities from yourdfpy's forward kinematics by finite differences, along motions that approach static
+(CAD) and sensed (depth cloud) obstacles at several speeds; UNKNOWN on each of its causes; the hysteresis; and the
+Deadline QoS that tells an rclpy subscriber when the verdicts stop. Runs inside tests/netns-run."""
+import itertools
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import cloud_reference as cr
+import ros_wire as w
+from distance_reference import cylinder_world_poses
+from geometry import read_description
+from node_harness import SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_URDF, TIMEOUT, Client, OdtNode
+
+OK, WARNING, STOP, UNKNOWN = (w.SafetyState.OK, w.SafetyState.WARNING, w.SafetyState.PROTECTIVE_STOP,
+                              w.SafetyState.UNKNOWN)
+NAMES = {OK: "OK", WARNING: "WARNING", STOP: "PROTECTIVE_STOP", UNKNOWN: "UNKNOWN"}
+# Across cylinders: PROTECTIVE_STOP > UNKNOWN > WARNING > OK.
+PRECEDENCE = {OK: 0, WARNING: 1, UNKNOWN: 2, STOP: 3}
+CYLINDERS = [c["name"] for c in read_description(SHIPPED_DESCRIPTION)[1]]
+SHIPPED_CELL = SHIPPED_URDF.parents[2] / "scenes" / "cell.obj"
+CLOUD_TOPIC = "/camera/points"
+# The separation parameters of these tests (ISO/TS 15066, 5.5.4); the formula is written out in `separation`.
+SSM = dict(reaction_time=0.1, stopping_time=0.3, human_speed=0.3, intrusion_distance=0.1, sensor_uncertainty=0.05,
+           robot_uncertainty=0.02, warning_margin=0.2)
+# Home over the work table, and down to it (the shipped demo's first move).
+ABOVE_TABLE = np.array([0.0, -1.2, 1.2, 0.0, 0.5, 0.0])
+AT_TABLE = np.array([0.0, -0.3, 0.9, 0.0, 0.9, 0.0])
+DOMAINS = itertools.count(60)
+# Verdicts that follow the distances at once, and a margin that puts every cylinder within range.
+NO_HYSTERESIS = "      hysteresis: 0.0\n      hold_time: 0.0\n"
+FAR_MARGIN = "    distance:\n      max_distance: 3.0\n"
+
+
+def write_params(path, cad=True, clouds=False, ssm=False, safety="", extra=""):
+    """A params file for the shipped arm: the shipped cell as CAD (or no CAD), optionally a cloud topic, SSM on
+    with this module's parameters, `safety` lines (YAML under safety, 6 spaces in), then `extra` lines (YAML
+    under ros__parameters, 4 spaces in)."""
+    text = ("/**:\n  ros__parameters:\n"
+            f"    robot:\n      urdf: {SHIPPED_URDF}\n      description: {SHIPPED_DESCRIPTION}\n"
+            "    map:\n      resolution: 0.05\n")
+    if cad:
+        text += f"      cad:\n        models: [cell]\n        cell:\n          file: {SHIPPED_CELL}\n"
+    if clouds:
+        text += f"    clouds:\n      topics: [{CLOUD_TOPIC}]\n      reliable: true\n      wait: 1.0\n"
+    text += "    safety:\n" + safety
+    if ssm:
+        text += "      ssm:\n        enabled: true\n"
+        text += "".join(f"        {k}: {v}\n" for k, v in SSM.items())
+    path.write_text(text + extra)
+    return path
+
+
+def now_stamp(offset=0.0):
+    return cr.ros_time(time.time() + offset)
+
+
+def stamp_key(stamp):
+    return stamp.sec, stamp.nanosec
+
+
+class Cell:
+    """The node and the test's side of it: a joint-state client, a reader of `safety` and of the distances."""
+
+    def __init__(self, odt_bin, tmp_path, params, ros_args=(), name="node"):
+        self.domain = next(DOMAINS)
+        self.node = OdtNode(odt_bin, tmp_path / f"{name}.log", params_file=params, ros_args=ros_args,
+                            env={"ROS_DOMAIN_ID": str(self.domain)})
+        self.dds = w.Dds(domain_id=self.domain)
+        self.client = Client(self.dds)
+        self.safety = w.reader(self.dds, w.topic_name("/safety"), w.SafetyState, depth=10_000)
+        self.verdicts = []  # every SafetyState taken, with the wall time it was taken at
+        self.last_sent = None  # the positions and stamp (ns) of the last joint state sent
+        self.client.wait_for_node()
+        w.wait_matched(self.safety)
+
+    def close(self):
+        if self.node.running():
+            assert self.node.stop() == 0, self.node.output()
+
+    def take(self):
+        got = [(time.time(), s) for s in self.safety.take(N=100_000) if not isinstance(s, w.InvalidSample)]
+        self.verdicts.extend(got)
+        return got
+
+    def verdict_until(self, predicate, what, timeout=TIMEOUT):
+        """The first SafetyState (from now on) that satisfies `predicate`."""
+        deadline = time.monotonic() + timeout
+        while True:
+            for _, verdict in self.take():
+                if predicate(verdict):
+                    return verdict
+            if time.monotonic() > deadline:
+                seen = [(NAMES[v.state], v.reasons) for _, v in self.verdicts[-5:]]
+                raise AssertionError(f"no verdict {what} within {timeout} s; last ones: {seen}\n"
+                                     f"{self.node.output()}")
+            time.sleep(0.01)
+
+    def answered(self, stamp, timeout=TIMEOUT):
+        """The verdict of the joint state stamped `stamp` (the one published with its distances), and the
+        wall time it was taken at."""
+        deadline = time.monotonic() + timeout
+        while True:
+            for taken, verdict in self.verdicts:
+                if stamp_key(verdict.header.stamp) == stamp_key(stamp):
+                    return taken, verdict
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no verdict for the joint state {stamp} within {timeout} s")
+            self.take()
+            time.sleep(0.005)
+
+    def ask(self, positions, velocity=()):
+        """Sends a joint state stamped now; returns (its distances, its verdict, the wall time the verdict was
+        taken at, the stamp in ns, the joint velocity the node has: the one sent, or else the difference of
+        the positions over the stamps since the joint state before)."""
+        positions = np.asarray(positions, dtype=float)
+        for _ in range(10):
+            stamp = now_stamp()
+            self.client.send(SHIPPED_JOINTS, [float(p) for p in positions], stamp=stamp,
+                             velocity=[float(v) for v in velocity])
+            stamp_ns = cr.stamp_ns(stamp)
+            rate = np.asarray(velocity, dtype=float) if len(velocity) else None
+            if rate is None and self.last_sent is not None:
+                rate = (positions - self.last_sent[0]) / ((stamp_ns - self.last_sent[1]) * 1e-9)
+            self.last_sent = (positions, stamp_ns)
+            try:
+                distances = self.client.answer(stamp, timeout=2.0 if not self.client._answered else TIMEOUT)
+                self.client._answered = True
+            except TimeoutError:
+                continue
+            taken, verdict = self.answered(stamp)
+            return distances, verdict, taken, stamp_ns, rate
+        raise AssertionError(f"no answer to 10 joint states\n{self.node.output()}")
+
+
+@pytest.fixture
+def cells(odt_bin, tmp_path):
+    started = []
+
+    def start(params, ros_args=()):
+        cell = Cell(odt_bin, tmp_path, params, ros_args, name=f"node{len(started)}")
+        started.append(cell)
+        return cell
+
+    yield start
+    for cell in started:
+        cell.close()
+
+
+# ---------------------------------------------------------------- the independent separation distance
+
+
+def separation(approach_speed, delay, sensed):
+    """S_p = S_h + S_r + S_s + C + Z_d + Z_r (ISO/TS 15066, 5.5.4) for a robot approaching at `approach_speed`
+    (m/s), with ODT's `delay` (s) added to the reaction time; C and Z_d only for sensed obstacles."""
+    t_r = SSM["reaction_time"] + delay
+    t_s = SSM["stopping_time"]
+    s_h = SSM["human_speed"] * (t_r + t_s)
+    s_r = approach_speed * t_r
+    s_s = approach_speed * t_s
+    c, z_d = (SSM["intrusion_distance"], SSM["sensor_uncertainty"]) if sensed else (0.0, 0.0)
+    return s_h + s_r + s_s + c + z_d + SSM["robot_uncertainty"]
+
+
+def point_velocity(positions, velocity, cylinder, point, step=1e-5):
+    """The velocity (m/s) of the world point `point` fixed to cylinder `cylinder` (its index), by central
+    differences of yourdfpy's forward kinematics along the joint velocity."""
+    def pose(q):
+        return cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, dict(zip(SHIPPED_JOINTS, q)))[cylinder][
+            "world_from_cylinder"]
+    local = np.linalg.solve(pose(positions), np.append(point, 1.0))
+    ahead = pose(positions + velocity * step) @ local
+    behind = pose(positions - velocity * step) @ local
+    return (ahead[:3] - behind[:3]) / (2 * step)
+
+
+def reference_verdict(distances, verdict, positions, velocity, sensed):
+    """The state, deciding cylinder and threshold the reference gives for `distances` (every cylinder within
+    the margin), with the delays the node reports in `verdict` (the joint state's age, the map's)."""
+    delay = verdict.joint_state_age + (verdict.map_age if sensed else 0.0)
+    rows = []
+    for index, c in enumerate(distances.cylinders):
+        assert c.status == w.CylinderDistance.OK, f"{c.cylinder}: the scenario puts every cylinder in range"
+        p = np.array([c.cylinder_point.x, c.cylinder_point.y, c.cylinder_point.z])
+        o = np.array([c.obstacle_point.x, c.obstacle_point.y, c.obstacle_point.z])
+        v = point_velocity(positions, velocity, index, p)
+        towards = o - p
+        if c.in_collision or np.linalg.norm(towards) < 1e-12:
+            v_r = float(np.linalg.norm(v))
+        else:
+            v_r = max(0.0, float(v @ towards / np.linalg.norm(towards)))
+        stop = separation(v_r, delay, sensed)
+        warning = stop + SSM["warning_margin"]
+        state = STOP if c.distance <= stop else WARNING if c.distance <= warning else OK
+        rows.append((state, c.cylinder, c.distance, stop, warning))
+    worst = max(PRECEDENCE[r[0]] for r in rows)
+    state = next(s for s, p in PRECEDENCE.items() if p == worst)
+    level = 3 if state == STOP else 4
+    ranked = sorted((r[2] - r[level], r[1], r[level]) for r in rows if r[0] == state)
+    return state, ranked
+
+
+def approach(cell, duration, with_velocity, start=ABOVE_TABLE, end=AT_TABLE, rate=20.0):
+    """Drives the arm from `start` to `end` in `duration` s of real time, a joint state every 1/rate s stamped
+    with its time; the joint velocity in each message, or not (the node then takes the differences of the
+    positions over the stamps). Returns [(distances, verdict, taken, stamp in ns, positions, joint velocity)]."""
+    speed = (end - start) / duration
+    out = []
+    begun = time.time()
+    while True:
+        t = min(time.time() - begun, duration)
+        positions = start + speed * t
+        distances, verdict, taken, stamp_ns, velocity = cell.ask(positions, speed if with_velocity else ())
+        out.append((distances, verdict, taken, stamp_ns, positions, velocity))
+        if t >= duration:
+            return out
+        time.sleep(max(0.0, begun + len(out) / rate - time.time()))
+
+
+def check_against_reference(samples, sensed):
+    """Every verdict of `samples` against the reference; returns the states seen."""
+    seen = set()
+    for index, (distances, verdict, taken, stamp_ns, positions, velocity) in enumerate(samples):
+        assert 0.0 <= verdict.joint_state_age <= taken - stamp_ns * 1e-9 + 1e-3, (
+            verdict.joint_state_age, taken - stamp_ns * 1e-9)
+        state, ranked = reference_verdict(distances, verdict, positions, velocity, sensed)
+        assert verdict.state == state, (index, NAMES[verdict.state], NAMES[state], verdict.reasons, ranked[:2])
+        margin, name, threshold = ranked[0]
+        tied = [r for r in ranked if r[0] - margin < 1e-6]
+        assert verdict.cylinder in [r[1] for r in tied], (index, verdict.cylinder, ranked[:3])
+        mine = next(r for r in tied if r[1] == verdict.cylinder)
+        assert math.isclose(verdict.threshold, mine[2], rel_tol=0, abs_tol=1e-5), (index, verdict.threshold, mine)
+        assert verdict.obstacle == ("sensed" if sensed else "static")
+        seen.add(state)
+    return seen
+
+
+# ---------------------------------------------------------------- speed and separation monitoring
+
+
+def test_the_verdict_follows_the_separation_distance_to_static_obstacles(cells, tmp_path):
+    """The arm goes down to the cell's table at three speeds (joint velocities given, and once only positions):
+    each verdict is the state, cylinder and S_p (plus the warning margin where it warns) the reference computes
+    with yourdfpy's velocities; the faster the approach, the larger the separation it needs."""
+    params = write_params(tmp_path / "p.yaml", ssm=True, safety=NO_HYSTERESIS, extra=FAR_MARGIN)
+    cell = cells(params)
+    seen = set()
+    first_thresholds = []
+    for duration, with_velocity in [(4.0, True), (2.0, True), (1.0, True), (2.0, False)]:
+        samples = approach(cell, duration, with_velocity)
+        seen |= check_against_reference(samples, sensed=False)
+        if with_velocity:
+            first_thresholds.append((samples[0][1].cylinder, samples[0][1].threshold))
+    assert seen == {OK, WARNING, STOP}, [NAMES[s] for s in seen]
+    # At the same start, the faster the approach, the larger the separation it needs.
+    assert len({c for c, _ in first_thresholds}) == 1, first_thresholds
+    assert first_thresholds[0][1] < first_thresholds[1][1] < first_thresholds[2][1], first_thresholds
+
+
+def test_the_verdict_follows_the_separation_distance_to_sensed_obstacles(cells, tmp_path):
+    """The same approach towards a wall a depth camera sees (published at 10 Hz): sensed obstacles add C and Z_d,
+    and the map's age to the reaction time."""
+    params = write_params(tmp_path / "p.yaml", cad=False, clouds=True, ssm=True, safety=NO_HYSTERESIS,
+                          extra=FAR_MARGIN)
+    cell = cells(params)
+    camera = w.writer(cell.dds, w.topic_name(CLOUD_TOPIC), w.PointCloud2, depth=2)
+    tf_static = w.writer(cell.dds, w.topic_name("/tf_static"), w.TFMessage, depth=10, transient_local=True)
+    w.wait_matched(camera)
+    camera_at = np.array([3.0, 0.0, 1.0])
+    tf_static.write(cr.tf_message([("world", "camera", now_stamp(), tuple(camera_at), (0.0, 0.0, 0.0, 1.0))]))
+    ys, zs = np.meshgrid(np.arange(-1.5, 1.5, 0.02), np.arange(0.0, 2.5, 0.02))
+    wall = np.stack([np.full(ys.size, 1.8), ys.ravel(), zs.ravel()], axis=1) - camera_at
+    stop = threading.Event()
+
+    def publish():
+        while not stop.is_set():
+            camera.write(cr.pointcloud2(wall, header=w.Header(stamp=now_stamp(-0.05), frame_id="camera")))
+            time.sleep(0.1)
+
+    publisher = threading.Thread(target=publish, daemon=True)
+    # Joint states must exist at the clouds' stamps (the self filter): some before the first cloud.
+    cell.ask(ABOVE_TABLE)
+    publisher.start()
+    try:
+        seen = set()
+        for duration in (3.0, 1.5):
+            # At the start until the clouds (which wait for joint states at their stamps) keep the map fresh.
+            start = time.monotonic()
+            while cell.ask(np.zeros(6), np.zeros(6))[1].map_age > 0.3:
+                assert time.monotonic() - start < TIMEOUT, cell.node.output()
+                time.sleep(0.05)
+            samples = approach(cell, duration, True, start=np.zeros(6), end=np.array([0.0, 0.6, -0.3, 0.0, 0.0, 0.0]))
+            assert all(0.0 <= sample[1].map_age < 1.0 for sample in samples), [s[1].map_age for s in samples]
+            seen |= check_against_reference(samples, sensed=True)
+        assert WARNING in seen or STOP in seen, [NAMES[s] for s in seen]
+    finally:
+        stop.set()
+        publisher.join()
