@@ -316,6 +316,9 @@ def main():
     ap.add_argument("--clouds", type=float, default=0.0,
                     help="stream the scenario's depth cloud at this rate (Hz) and compare the latency at the "
                          "first rate with and without it")
+    ap.add_argument("--ssm", action="store_true",
+                    help="the verdict by speed and separation monitoring (safety.ssm.enabled) instead of the "
+                         "constant thresholds")
     ap.add_argument("--cloud-publisher", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cylinders", type=int, default=8, help=argparse.SUPPRESS)
@@ -335,12 +338,14 @@ def main():
     params.write_text(f"/**:\n  ros__parameters:\n    robot:\n      urdf: {urdf}\n      description: {description}\n"
                       f"    map:\n      resolution: {args.resolution}\n      file: {map_file}\n"
                       f"    distance:\n      max_distance: {margin}\n"
+                      + ("    safety:\n      ssm:\n        enabled: true\n" if args.ssm else "")
                       + ("    clouds:\n      topics: [/bench/cloud]\n      reliable: true\n      wait: 0.5\n"
                          f"      max_range: {sensor_range(args.scenario)}\n" if args.clouds else ""))
     names = [f"c{i}_{j}" for i in range(len(configs[0])) for j in JOINTS]
     steps = trajectory(configs)
     dds = w.Dds()
-    results = {"resolution": args.resolution, "margin": margin, "cylinders": len(configs[0]),
+    results = {"resolution": args.resolution, "margin": margin, "cylinders": len(configs[0]), "ssm": args.ssm,
+               "odt": args.odt,
                "seconds": args.seconds, "machine": cpu_model(), "cpus": os.cpu_count(), "rates": {}}
     log = open(out / "node_latency_odt.log", "w")
     node = subprocess.Popen([args.odt, "run", "--params-file", str(params)], stdout=log, stderr=subprocess.STDOUT)

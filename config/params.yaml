@@ -179,14 +179,13 @@
         # T_s (ISO/TS 15066, 5.5.4; ISO 10218-1, Annex B): the robot's stopping time; S_s = v_r T_s without a stopping
         # table. Default 0.3 s, >= 0.
         stopping_time: 0.3
-        # Speeds of the stopping table (m/s), increasing from 0 (ISO 10218-1, Annex B); with
-        # safety.ssm.stopping_distances, S_s is linearly interpolated in it (beyond the last speed, the last segment
-        # goes on). []: no table. Default [], values >= 0, or [] for none.
+        # Speeds of the stopping table, increasing from 0 (ISO 10218-1, Annex B); with safety.ssm.stopping_distances,
+        # S_s is linearly interpolated in it (beyond the last speed, the last segment goes on). []: no table. Default
+        # [] m/s, values >= 0, or [] for none.
         stopping_speeds: []
         # Stopping distances of the table, one per speed, not decreasing. Default [] m, values >= 0, or [] for none.
         stopping_distances: []
-        # v_h (ISO/TS 15066, 5.5.4; ISO 13855): the assumed human speed, m/s; S_h = v_h (T_r + T_s). Default 1.6, >=
-        # 0.
+        # v_h (ISO/TS 15066, 5.5.4; ISO 13855): the assumed human speed; S_h = v_h (T_r + T_s). Default 1.6 m/s, >= 0.
         human_speed: 1.6
         # ISO 13855's rule: v_h = 2.0 m/s where S_p with it is at most 0.5 m, else safety.ssm.human_speed. Default
         # false.

@@ -21,7 +21,10 @@ from distance_reference import occupied_voxels_from_bt
 from node_harness import REPO, SHIPPED_JOINTS, SHIPPED_PARAMS, TIMEOUT, LoggedProcess, save_map, wait_until
 
 SHIPPED_TRAJECTORY = REPO / "config" / "trajectories" / "demo.csv"
-LINE = re.compile(r"^stamp=(\d+)\.(\d{9}) t=(\S+) revision=(\d+) closest=(\S+) min_distance=(\S+) \|(.*)$")
+LINE = re.compile(r"^stamp=(\d+)\.(\d{9}) t=(\S+) revision=(\d+) closest=(\S+) min_distance=(\S+) verdict=(\S+) "
+                  r"\|(.*)$")
+STATE_NAMES = {w.SafetyState.OK: "OK", w.SafetyState.WARNING: "WARNING", w.SafetyState.PROTECTIVE_STOP: "PROTECTIVE_STOP",
+               w.SafetyState.UNKNOWN: "UNKNOWN"}
 
 
 def shipped_trajectory():
@@ -45,14 +48,14 @@ def parse_lines(text):
     for line in text.splitlines():
         match = LINE.match(line)
         if match:
-            sec, nsec, t, revision, closest, minimum, rest = match.groups()
+            sec, nsec, t, revision, closest, minimum, verdict, rest = match.groups()
             cylinders = {}
             for token in rest.split():
                 name, value = token.split("=", 1)
                 distance, level = value.rsplit(":", 1)
                 cylinders[name] = (float(distance), level)
             lines[(int(sec), int(nsec))] = dict(t=float(t), closest=closest, min_distance=float(minimum),
-                                                cylinders=cylinders, revision=int(revision))
+                                                cylinders=cylinders, revision=int(revision), verdict=verdict)
     return lines
 
 
@@ -65,14 +68,16 @@ def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_dis
     dds = w.Dds(domain_id=DEMO_DOMAIN)
     joints = w.reader(dds, w.topic_name("/joint_states"), w.JointState, depth=10_000)
     distances = w.reader(dds, w.topic_name("/distances"), w.DistanceArray, depth=10_000)
+    safety = w.reader(dds, w.topic_name("/safety"), w.SafetyState, depth=10_000)
     # From a directory without the repository's files: the demo carries its own.
     demo = LoggedProcess([odt_bin, "demo", "--headless", "--duration", "9", "-p", "node.service_mapping:=cyclonedds"],
                          tmp_path / "demo.log", env={"ROS_DOMAIN_ID": str(DEMO_DOMAIN)}, cwd=tmp_path)
-    received_joints, received = [], []
+    received_joints, received, verdicts = [], [], []
 
     def collect():
         received_joints.extend(s for s in joints.take(N=10_000) if not isinstance(s, w.InvalidSample))
         received.extend(s for s in distances.take(N=10_000) if not isinstance(s, w.InvalidSample))
+        verdicts.extend(s for s in safety.take(N=10_000) if not isinstance(s, w.InvalidSample))
         return received
 
     wait_until(collect, TIMEOUT)
@@ -117,6 +122,14 @@ def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_dis
             assert level == expected, (c.cylinder, c.distance, level)
     # The trajectory reaches over the table: some line shows a warning.
     assert any(level == "warning" for line in lines.values() for _, level in line["cylinders"].values())
+    # The verdict shown is the node's on /safety for the same joint state (when it came before the distances).
+    by_verdict = {(v.header.stamp.sec, v.header.stamp.nanosec): v for v in verdicts}
+    shown = [(stamp, line["verdict"]) for stamp, line in lines.items() if line["verdict"] != "-"]
+    assert len(shown) >= len(lines) // 2, output
+    for stamp, state in shown:
+        if stamp in by_verdict:
+            assert state == STATE_NAMES[by_verdict[stamp].state], (stamp, state)
+    assert {state for _, state in shown} >= {"OK", "WARNING"}, shown
 
     # The published distances equal the reference at the joint states they answer.
     voxels = occupied_voxels_from_bt(saved)

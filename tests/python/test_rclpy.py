@@ -9,17 +9,19 @@ import re
 import signal
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import octomap
 import pytest
 import yourdfpy
+from ruamel.yaml import YAML
 from rclpy.node import NodeNameNonExistentError
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from odt_msgs.msg import CylinderDistance
+from odt_msgs.msg import CylinderDistance, SafetyState
 from odt_msgs.srv import SaveMap
 from rcl_interfaces.msg import Log
 from sensor_msgs.msg import PointCloud2
@@ -512,9 +514,9 @@ def test_the_graph_as_ros2_tools_see_it(ros, odt, cloud_odt):
 # ---------------------------------------------------------------- 6. the README's example
 
 
-def readme_guard():
-    """The python block under "Using ODT from rclpy" in README.md, as a user copies it."""
-    section = (REPO / "README.md").read_text().split("## Using ODT from rclpy", 1)[1].split("\n## ", 1)[0]
+def documented_script(page, heading):
+    """The first python block under `heading` in `page` (of the repository), as a user copies it."""
+    section = (REPO / page).read_text().split(heading, 1)[1].split("\n## ", 1)[0]
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
@@ -532,17 +534,96 @@ class UserScript(LoggedProcess):
         self.proc = subprocess.Popen(self.args, stdout=self._log, stderr=subprocess.STDOUT, env=env)
 
 
-def test_the_readme_distance_guard_warns_when_close_and_errors_without_a_map(ros, odt, shipped_voxels, nodes,
-                                                                             tmp_path):
-    """The README's DistanceGuard, run as written: it warns with the closest cylinder and min_distance when the arm
-    comes within 0.2 m of the cell (the reference agreeing), and beside a node without a map (its namespace given
-    on the command line, as docs/integrations.md says) it names every cylinder that has no distance."""
-    script = tmp_path / "distance_guard.py"
-    script.write_text(readme_guard())
+def guards_beside(script, ros, nodes, tmp_path):
+    """A node without a map in /blind, and `script` run twice: beside the shipped node, and in /blind."""
     blind = nodes.start("blind", namespace="/blind", name="blind_odt", params_file=robot_params(tmp_path / "p.yaml"))
     guards = [UserScript(script, args, tmp_path / f"guard{i}.log", tmp_path)
               for i, args in enumerate([[], ["--ros-args", "-r", "__ns:=/blind"]])]
     ros.processes.extend(guards)
+    return blind, guards
+
+
+def shipped_state(message):
+    """The verdict the shipped constant thresholds give `message`'s distances (no hysteresis: a state entered)."""
+    safety = YAML(typ="safe").load(SHIPPED_PARAMS.read_text())["/**"]["ros__parameters"]["safety"]
+    own = {name: safety["cylinders"][name] for name in safety["cylinders"]["names"]}
+    states = []
+    for c in message.cylinders:
+        if c.status in (CylinderDistance.NO_POSE, CylinderDistance.NO_MAP):
+            states.append(SafetyState.UNKNOWN)
+            continue
+        limits = own.get(c.cylinder, safety)
+        states.append(SafetyState.PROTECTIVE_STOP if c.distance <= limits["stop_distance"] else
+                      SafetyState.WARNING if c.distance <= limits["warning_distance"] else SafetyState.OK)
+    order = [SafetyState.OK, SafetyState.WARNING, SafetyState.UNKNOWN, SafetyState.PROTECTIVE_STOP]
+    return max(states, key=order.index)
+
+
+def test_the_readme_safety_guard_logs_each_verdict_and_the_silence(ros, odt, shipped_voxels, nodes, tmp_path):
+    """The README's SafetyGuard, run as written: beside the shipped node it logs the verdict of HOME and, at
+    NEAR_POSE, WARNING with the node's reasons (the states the shipped thresholds give the reference-checked
+    distances); beside a node without a map it logs UNKNOWN, and once that node is stopped, the silence (its
+    requested deadline missed)."""
+    script = tmp_path / "safety_guard.py"
+    script.write_text(documented_script("README.md", "## Using ODT from rclpy"))
+    blind, guards = guards_beside(script, ros, nodes, tmp_path)
+    near, blind_guard = guards
+    verdicts = ros.collect(SafetyState, "/safety", 100)
+    names = {SafetyState.OK: "OK", SafetyState.WARNING: "WARNING", SafetyState.PROTECTIVE_STOP: "PROTECTIVE_STOP",
+             SafetyState.UNKNOWN: "UNKNOWN"}
+
+    def verdict_of(message):
+        return ros.spin_until(lambda: next((v for v in verdicts if v.header.stamp == message.header.stamp), None),
+                              "the verdict of an answered joint state")
+
+    try:
+        arm = odt.arm()
+        home = arm.ask(HOME)
+        check_distances(home, HOME, shipped_voxels, SHIPPED_MARGIN)
+        assert shipped_state(home) not in (SafetyState.WARNING, SafetyState.UNKNOWN)
+        # A state an earlier test left may be held (safety.hold_time 0.5 s, saying so); then it is left.
+        until = time.monotonic() + TIMEOUT
+        while (verdict := verdict_of(home)).state != shipped_state(home):
+            assert any("held" in r for r in verdict.reasons), verdict.reasons
+            assert time.monotonic() < until, "the held state was never left"
+            time.sleep(0.1)
+            home = arm.ask(HOME)
+        # Asked again until the guard has logged HOME's state: its reader may match the node's writer late.
+        for _ in range(10):
+            if ros.poll(lambda: f"[safety_guard]: {names[shipped_state(home)]}:" in near.output(), AGAIN_AFTER):
+                break
+            arm.ask(HOME)
+        else:
+            ros.fail("the guard never logged the verdict at HOME")
+        message = arm.ask(NEAR_POSE)
+        check_distances(message, NEAR_POSE, shipped_voxels, SHIPPED_MARGIN)
+        verdict = verdict_of(message)
+        assert verdict.state == shipped_state(message) == SafetyState.WARNING, verdict.reasons
+        line = f"[safety_guard]: WARNING: {'; '.join(verdict.reasons)}"
+        ros.spin_until(lambda: line in near.output(), f"the guard's line {line!r}")
+        assert any(entry.startswith("[WARN]") and line in entry for entry in near.output().splitlines())
+
+        # Beside the node without a map, before any joint state: UNKNOWN; then the node stops: the silence.
+        ros.spin_until(lambda: "[blind.safety_guard]: UNKNOWN: no joint state received yet" in blind_guard.output(),
+                       "the guard beside the node without a map logging UNKNOWN")
+        assert blind.process.stop() == 0, blind.process.output()
+        ros.spin_until(lambda: "[blind.safety_guard]: no verdict from ODT within 0.1 s" in blind_guard.output(),
+                       "the guard telling that the verdicts stopped")
+        assert all(guard.running() for guard in guards), "the example must keep running"
+    finally:
+        for guard in guards:
+            ros.processes.remove(guard)
+            guard.stop(signal.SIGINT)
+
+
+def test_the_documented_distance_guard_warns_when_close_and_errors_without_a_map(ros, odt, shipped_voxels, nodes,
+                                                                                 tmp_path):
+    """The DistanceGuard of docs/integrations.md, run as written: it warns with the closest cylinder and min_distance when the arm
+    comes within 0.2 m of the cell (the reference agreeing), and beside a node without a map (its namespace given
+    on the command line, as docs/integrations.md says) it names every cylinder that has no distance."""
+    script = tmp_path / "distance_guard.py"
+    script.write_text(documented_script("docs/integrations.md", "### The distances from rclpy"))
+    blind, guards = guards_beside(script, ros, nodes, tmp_path)
     near, blind_guard = guards
     try:
         # Asked again until the guard has heard an answer: its reader may match the node's writer late.

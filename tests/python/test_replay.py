@@ -667,7 +667,10 @@ def cloud_run(odt_bin, work, motion):
     ]
     messages.sort(key=lambda m: m[2])
     bag = write_bag(work / "cloud_bag", messages)
-    result, out = replay(odt_bin, work, bag, "-p", f"clouds.topics:=[{CLOUD_TOPIC}]", name="cloud")
+    # The recording's one cloud stands for the whole motion: its map's age would otherwise make the verdict
+    # UNKNOWN after safety.max_map_age (test_a_map_older_than_max_map_age_is_not_verified).
+    result, out = replay(odt_bin, work, bag, "-p", f"clouds.topics:=[{CLOUD_TOPIC}]", "-p",
+                         "safety.max_map_age:=1000.0", name="cloud")
     return world, arm, result, out
 
 
@@ -692,6 +695,23 @@ def wall_map(work, cad_map, cloud_run):
     assert cad <= set(mine)
     new = np.array([k not in cad for k in mine])
     return voxels, (voxels[0][new], voxels[1][new])
+
+
+def test_a_map_older_than_max_map_age_is_not_verified(cloud_run, odt_bin, work, motion):
+    """The recording above with the default safety.max_map_age (1 s): with clouds configured, a sample whose map
+    has not changed for longer is UNKNOWN, so the replay is not verified (exit 1, the cause named). The map counts
+    from the recording's first event: the first UNKNOWN sample is the first one more than 1 s after it."""
+    result, out = replay(odt_bin, work, work / "cloud_bag", "-p", f"clouds.topics:=[{CLOUD_TOPIC}]", name="stale")
+    assert result.returncode == 1, result.stderr
+    assert "not verified" in result.stderr and "safety.max_map_age" in result.stderr, result.stderr
+    summary = json.loads(out["summary"].read_text())
+    unknown = [v for v in summary["verdicts"] if v["state"] == "UNKNOWN"]
+    assert unknown and all(any("safety.max_map_age" in r for r in v["reasons"]) for v in unknown), unknown
+    first_ns = T0_NS + int(motion.t_ns[0])  # the first event: a joint state (log time = stamp)
+    assert first_ns < T0_NS + CLOUD_LOG_NS
+    first_stale_ns = min(T0_NS + int(t) for t in motion.t_ns if T0_NS + int(t) - first_ns > 10**9)
+    assert math.isclose(unknown[0]["start"], first_stale_ns * 1e-9, abs_tol=1e-6), (unknown[0], first_stale_ns)
+    assert summary["unknown_samples"] == sum(v["samples"] for v in unknown)
 
 
 def test_a_recorded_cloud_lowers_the_distances_as_octomaps_map_says(cloud_run, wall_map, motion, reference, csv_run):

@@ -49,7 +49,8 @@ def write_params(path, cad=True, clouds=False, ssm=False, safety="", extra=""):
         text += f"      cad:\n        models: [cell]\n        cell:\n          file: {SHIPPED_CELL}\n"
     if clouds:
         text += f"    clouds:\n      topics: [{CLOUD_TOPIC}]\n      reliable: true\n      wait: 1.0\n"
-    text += "    safety:\n" + safety
+    if safety or ssm:
+        text += "    safety:\n" + safety
     if ssm:
         text += "      ssm:\n        enabled: true\n"
         text += "".join(f"        {k}: {v}\n" for k, v in SSM.items())
@@ -89,10 +90,12 @@ class Cell:
         self.verdicts.extend(got)
         return got
 
-    def verdict_until(self, predicate, what, timeout=TIMEOUT):
-        """The first SafetyState (from now on) that satisfies `predicate`."""
+    def verdict_until(self, predicate, what, timeout=TIMEOUT, send=None):
+        """The first SafetyState (from now on) that satisfies `predicate` (`send()` called before each look)."""
         deadline = time.monotonic() + timeout
         while True:
+            if send is not None:
+                send()
             for _, verdict in self.take():
                 if predicate(verdict):
                     return verdict
@@ -114,6 +117,19 @@ class Cell:
                 raise AssertionError(f"no verdict for the joint state {stamp} within {timeout} s")
             self.take()
             time.sleep(0.005)
+
+    def ask_names(self, names, positions):
+        """A joint state of only `names`; returns as `ask` (without a velocity)."""
+        for _ in range(10):
+            stamp = now_stamp()
+            self.client.send(names, positions, stamp=stamp)
+            try:
+                distances = self.client.answer(stamp, timeout=2.0 if not self.client._answered else TIMEOUT)
+                self.client._answered = True
+            except TimeoutError:
+                continue
+            return distances, self.answered(stamp)[1], None, cr.stamp_ns(stamp), None
+        raise AssertionError(f"no answer to 10 joint states\n{self.node.output()}")
 
     def ask(self, positions, velocity=()):
         """Sends a joint state stamped now; returns (its distances, its verdict, the wall time the verdict was
@@ -302,3 +318,151 @@ def test_the_verdict_follows_the_separation_distance_to_sensed_obstacles(cells, 
     finally:
         stop.set()
         publisher.join()
+
+
+# ---------------------------------------------------------------- UNKNOWN, each cause
+
+
+def unknown_because(cell, text, what, send=None):
+    """The first verdict that is UNKNOWN with a reason containing `text` (`send()` called before each look)."""
+    return cell.verdict_until(lambda v: v.state == UNKNOWN and any(text in r for r in v.reasons),
+                              f"UNKNOWN for {what} ({text!r})", send=send)
+
+
+def test_unknown_before_joint_states_without_a_pose_a_velocity_or_a_fresh_map_and_beyond_the_margin(cells, tmp_path):
+    """With SSM and a cloud topic that never brings a cloud: UNKNOWN before any joint state (the timer), for
+    cylinders without a pose, before a velocity is known, when out of range proves nothing (the threshold is
+    beyond distance.max_distance), when the map is older than safety.max_map_age, and when joint states stop
+    for node.joint_state_timeout (the timer, stamped with the node's clock); never OK meanwhile."""
+    params = write_params(tmp_path / "p.yaml", clouds=True, ssm=True, extra=(
+        "    distance:\n      max_distance: 0.5\n    node:\n      joint_state_timeout: 0.5\n"))
+    cell = cells(params)
+    first = unknown_because(cell, "no joint state received yet", "before any joint state")
+    assert math.isnan(first.joint_state_age) and first.cylinder == ""
+    # joint_1 alone places the base and the turret; the others have no pose.
+    distances, verdict, _, _, _ = cell.ask_names(["joint_1"], [0.0])
+    assert verdict.state == UNKNOWN
+    assert any("no pose (joints never received: joint_2" in r for r in verdict.reasons), verdict.reasons
+    assert verdict.cylinder in CYLINDERS
+    # A whole joint state without velocities, the first: nothing to take differences from.
+    distances, verdict, _, _, _ = cell.ask(ABOVE_TABLE)
+    assert all(c.status != w.CylinderDistance.NO_POSE for c in distances.cylinders)
+    assert verdict.state == UNKNOWN and any("no velocity yet" in r for r in verdict.reasons), verdict.reasons
+    # Fast: the separation of some cylinder out of range exceeds the margin.
+    fast = np.array([2.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+    distances, verdict, _, _, _ = cell.ask(ABOVE_TABLE, fast)
+    assert any(c.status == w.CylinderDistance.OUT_OF_RANGE for c in distances.cylinders)
+    assert verdict.state in (UNKNOWN, STOP)
+    assert any("out of range proves nothing" in r for r in verdict.reasons), verdict.reasons
+    # No cloud ever integrated: the map is older than safety.max_map_age (1 s) after a second.
+    stale = unknown_because(cell, "safety.max_map_age", "a stale map", send=lambda: cell.ask(ABOVE_TABLE, np.zeros(6)))
+    assert stale.map_age > 1.0
+    # Joint states stop: the timer says so, stamped with the node's clock, with the age of the last one.
+    _, last, _, stamp_ns, _ = cell.ask(ABOVE_TABLE, np.zeros(6))
+    quiet = unknown_because(cell, "no joint state for", "joint states that stopped")
+    assert cr.stamp_ns(quiet.header.stamp) > stamp_ns
+    assert quiet.joint_state_age > 0.5
+    assert all(v.state != OK for _, v in cell.verdicts), "never OK without current data"
+
+
+def test_unknown_without_a_map(cells, tmp_path):
+    """No CAD and no file: NO_MAP everywhere, the verdict UNKNOWN naming it."""
+    cell = cells(write_params(tmp_path / "p.yaml", cad=False))
+    distances, verdict, _, _, _ = cell.ask(ABOVE_TABLE)
+    assert all(c.status == w.CylinderDistance.NO_MAP for c in distances.cylinders)
+    assert verdict.state == UNKNOWN
+    assert sum("no map yet" in r for r in verdict.reasons) == len(CYLINDERS), verdict.reasons
+
+
+def test_unknown_when_a_distance_computation_runs_past_the_watchdog(cells, tmp_path):
+    """A computation slower than safety.watchdog (the paper's box method over a whole fine map): the timer's
+    verdicts meanwhile are UNKNOWN, naming the watchdog; the distances still come."""
+    params = write_params(tmp_path / "p.yaml", safety="      watchdog: 0.05\n", extra=(
+        "    distance:\n      max_distance: 5.0\n      method: bounding_box\n"))
+    cell = cells(params, ros_args=["-p", "map.resolution:=0.01"])
+    verdict = unknown_because(cell, "safety.watchdog", "a slow computation",
+                              send=lambda: cell.client.send(SHIPPED_JOINTS, list(ABOVE_TABLE), stamp=now_stamp()))
+    assert any("the distance computation has run for" in r for r in verdict.reasons)
+    w.take_until(cell.client.distance_reader, lambda s: len(s) > 0)
+
+
+# ---------------------------------------------------------------- hysteresis
+
+
+def test_leaving_a_stop_needs_the_distance_above_it_plus_the_hysteresis_for_the_hold_time(cells, tmp_path):
+    """Constant thresholds (warning 0.3 m, stop 0.15 m, hysteresis 0.1 m, hold 1 s) down to the table and back:
+    a stop is entered with the first joint state at or below its distance; within the hysteresis it holds however
+    long; above it the first verdict still holds and a later one leaves, to WARNING (not OK) where the warning
+    distance is still violated; then the same for the warning."""
+    params = write_params(tmp_path / "p.yaml", safety=(
+        "      warning_distance: 0.3\n      stop_distance: 0.15\n      hysteresis: 0.1\n      hold_time: 1.0\n"))
+    cell = cells(params)
+    path = [ABOVE_TABLE + (AT_TABLE - ABOVE_TABLE) * s for s in np.linspace(0.0, 1.0, 51)]
+    nearest = [cell.ask(p)[0].min_distance for p in path]
+
+    def pose(low, high):
+        return next(p for p, d in zip(path, nearest) if low < d <= high)
+
+    clear, stop = pose(0.4, math.inf), pose(-math.inf, 0.15)
+    band, warn = pose(0.15, 0.25), pose(0.25, 0.3)
+    cell.take()
+    until = time.monotonic() + TIMEOUT
+    while cell.ask(clear)[1].state != OK:
+        assert time.monotonic() < until, "never OK away from the table"
+    assert cell.ask(stop)[1].state == STOP, "entering is immediate"
+    held = [cell.ask(band)[1] for _ in range(int(2.5 / 0.05)) if time.sleep(0.05) is None]
+    assert all(v.state == STOP for v in held), [NAMES[v.state] for v in held]
+    assert any("PROTECTIVE_STOP held" in r for r in held[-1].reasons), held[-1].reasons
+    assert cell.ask(warn)[1].state == STOP, "the hold starts with the first joint state above the hysteresis"
+    left = []
+    while not left or left[-1].state == STOP:
+        left.append(cell.ask(warn)[1])
+        time.sleep(0.05)
+        assert time.monotonic() < until + TIMEOUT, "the stop was never left"
+    assert left[-1].state == WARNING, NAMES[left[-1].state]
+    assert cell.ask(clear)[1].state == WARNING
+    while cell.ask(clear)[1].state == WARNING:
+        time.sleep(0.05)
+        assert time.monotonic() < until + 2 * TIMEOUT, "the warning was never left"
+    assert cell.verdicts[-1][1].state == OK
+
+
+# ---------------------------------------------------------------- the Deadline QoS, as rclpy sees it
+
+
+def test_an_rclpy_subscriber_that_requests_the_deadline_learns_that_the_verdicts_stopped(odt_bin, tmp_path):
+    """The safety topic offers a deadline of two timer periods (40 ms at the default 50 Hz). An rclpy subscriber
+    (rmw_fastrtps_cpp) that requests 0.2 s gets the verdicts, the timer's before any joint state, and a
+    requested-deadline-missed event once the node is stopped; one that requests less than offered (10 ms) is
+    refused the match (an incompatible-QoS event, no verdicts): it could never learn of the silence."""
+    from rclpy.duration import Duration
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from odt_msgs.msg import SafetyState
+    from rclpy_harness import Ros
+
+    ros = Ros("safety_monitor")
+    node = OdtNode(odt_bin, tmp_path / "node.log", service_mapping=None)
+    ros.processes.append(node)
+    try:
+        verdicts, missed, short, refused = [], [], [], []
+        watching = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, deadline=Duration(seconds=0.2))
+        ros.node.create_subscription(SafetyState, "/safety", verdicts.append, watching,
+                                     event_callbacks=SubscriptionEventCallbacks(deadline=missed.append))
+        too_short = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, deadline=Duration(seconds=0.01))
+        ros.node.create_subscription(SafetyState, "/safety", short.append, too_short,
+                                     event_callbacks=SubscriptionEventCallbacks(incompatible_qos=refused.append))
+        ros.spin_until(lambda: len(verdicts) >= 5, "verdicts from the timer")
+        assert all(v.state == SafetyState.UNKNOWN for v in verdicts)
+        assert any("no joint state received yet" in r for r in verdicts[0].reasons)
+        ros.spin_until(lambda: refused, "an incompatible-QoS event for the 10 ms deadline")
+        missed_before = len(missed)
+        assert node.stop() == 0, node.output()
+        ros.spin_until(lambda: len(missed) > missed_before, "a requested-deadline-missed event")
+        assert missed[-1].total_count >= 1
+        assert not short, "a subscriber that requests less than the offered deadline is not matched"
+    finally:
+        if node.running():
+            node.stop()
+        ros.close()

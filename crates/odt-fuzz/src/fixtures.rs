@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use nalgebra::Point3;
-use odt::config::{schema, Config, Parameters, NODE_NAME};
+use odt::config::{schema, Config, ParamOrigin, Parameters, NODE_NAME};
 use odt::map::OccupancyMap;
 use odt::robot::{RobotModel, UrdfRobot};
 use odt::ros::parameters::ParameterTable;
@@ -59,6 +59,10 @@ fn make() -> Result<Fixtures, String> {
     let mut parameters = Parameters::default();
     parameters
         .read_file(&path, NODE_NAME)
+        .map_err(|e| e.to_string())?;
+    // Speed and separation monitoring on: the verdict's every path runs on each joint state.
+    parameters
+        .set_from_assignment("safety.ssm.enabled:=true", ParamOrigin::Assignment)
         .map_err(|e| e.to_string())?;
     let declared = schema::declared(&parameters);
     let config = Config::from_parameters(parameters.clone()).map_err(|e| e.to_string())?;

@@ -21,7 +21,8 @@ use odt::robot::{
 };
 use odt::ros::msg::{
     DiagnosticArray, DistanceArray, Empty, Header, JointState, ListParametersRequest, MarkerArray,
-    ParameterNames, PointCloud2, PointField, SaveMapRequest, SetParametersRequest, TFMessage, Time,
+    ParameterNames, PointCloud2, PointField, SafetyState, SaveMapRequest, SetParametersRequest,
+    TFMessage, Time,
 };
 use odt::ros::names::{LogLevel, NodeNames, RosArgs};
 use odt::ros::{cdr, cloud, save, JointSample, Logger, Node, Outputs};
@@ -74,18 +75,26 @@ impl Outputs for Discard {
     fn diagnostics(&mut self, _: DiagnosticArray) -> Result<(), String> {
         Ok(())
     }
+    fn safety(&mut self, _: SafetyState) -> Result<(), String> {
+        Ok(())
+    }
 }
 
-/// A tracker of `robot` on a copy of the small map, as the node's start-up makes one.
+/// A tracker of `robot` on a copy of the small map with the fixtures' safety policy (speed and
+/// separation monitoring), as the node's start-up makes one.
 fn tracker(f: &Fixtures, robot: RobotModel) -> Tracker {
-    Tracker::new(
+    let cylinders: Vec<&str> = robot.cylinders().iter().map(|c| c.name.as_str()).collect();
+    let policy = f.config.safety_policy(&cylinders);
+    let mut tracker = Tracker::new(
         robot,
         f.map.clone(),
         &f.config.map,
         f.config.distance,
         f.config.node.joint_state_timeout,
         SystemClock::default().now(),
-    )
+    );
+    tracker.set_safety(policy);
+    tracker
 }
 
 /// The shipped node on the small map, logging nowhere.
@@ -130,7 +139,7 @@ fn distances_of(f: &Fixtures, robot: RobotModel, named: &[(String, f64)]) {
         .joint_state(&input, SystemClock::default().now())
         .is_ok()
     {
-        tracker.answer(1, 0);
+        tracker.answer(1, 0, SystemClock::default().now());
     }
 }
 

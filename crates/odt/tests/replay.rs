@@ -10,7 +10,7 @@ use odt::distance::Status;
 use odt::replay::{Event, Replayer, Report, Sample};
 use odt::robot::{JointTrajectory, RobotModel};
 use odt::ros::msg::{Header, JointState, Time};
-use odt::tracking::Distances;
+use odt::tracking::{Distances, SafetyState, Verdict};
 
 fn shipped_parameters() -> Parameters {
     let path = common::repo().join("config/params.yaml");
@@ -104,6 +104,27 @@ fn sample(time_ns: i64, distances: &[f64], template: &Distances) -> Sample {
     }
 }
 
+/// The replayed robot of `config`, and its distances with every joint at 0: a real distance
+/// array of the shipped robot as a template of samples.
+fn zero_pose_template(config: &Config) -> (RobotModel, Distances) {
+    let mut replayer = Replayer::new(config, "test").unwrap();
+    let mut samples = Vec::new();
+    let state = JointState {
+        header: Header {
+            stamp: Time::from_nanos(1),
+            frame_id: String::new(),
+        },
+        name: (1..=6).map(|i| format!("joint_{i}")).collect(),
+        position: vec![0.0; 6],
+        velocity: vec![],
+        effort: vec![],
+    };
+    replayer
+        .apply(Event::Joints { time_ns: 0, state }, &mut samples)
+        .unwrap();
+    (replayer.robot().clone(), samples[0].distances.clone())
+}
+
 #[test]
 fn violation_spans_are_the_runs_at_or_below_each_threshold() {
     let mut config = shipped_config();
@@ -112,29 +133,7 @@ fn violation_spans_are_the_runs_at_or_below_each_threshold() {
         stop: 0.1,
     };
     config.safety.cylinders.clear();
-    let mut replayer = Replayer::new(&config, "test").unwrap();
-    let robot = replayer.robot().clone();
-    // A real distance array of the shipped robot as the template.
-    let mut samples = Vec::new();
-    replayer
-        .apply(
-            Event::Joints {
-                time_ns: 0,
-                state: JointState {
-                    header: Header {
-                        stamp: Time::from_nanos(1),
-                        frame_id: String::new(),
-                    },
-                    name: (1..=6).map(|i| format!("joint_{i}")).collect(),
-                    position: vec![0.0; 6],
-                    velocity: vec![],
-                    effort: vec![],
-                },
-            },
-            &mut samples,
-        )
-        .unwrap();
-    let template = samples[0].distances.clone();
+    let (robot, template) = zero_pose_template(&config);
     let mut report = Report::new(&robot, &config.safety, config.distance.margin);
     let n = robot.cylinders().len();
     let series = [0.3, 0.2, 0.15, 0.1, 0.3, f64::INFINITY, 0.05, 0.0];
@@ -166,7 +165,6 @@ fn violation_spans_are_the_runs_at_or_below_each_threshold() {
             ("stop", 6, 7, 2, 0.0),
         ]
     );
-    assert!(report.violated());
     assert!(report.cylinders[1..]
         .iter()
         .all(|c| c.violations.is_empty()));
@@ -228,4 +226,61 @@ fn thresholds_are_checked_against_each_other_the_margin_and_the_cylinders() {
         }
     );
     assert_eq!(shipped.safety.thresholds("wrist"), shipped.safety.default);
+}
+
+#[test]
+fn the_verdicts_become_spans_and_the_worst_margin_is_that_of_the_worst_verdict() {
+    let config = shipped_config();
+    let (robot, template) = zero_pose_template(&config);
+    let mut report = Report::new(&robot, &config.safety, config.distance.margin);
+    let n = robot.cylinders().len();
+    let verdicts = [
+        (SafetyState::Ok, 0.4, 0.2),
+        (SafetyState::Warning, 0.15, 0.2),
+        (SafetyState::Warning, 0.12, 0.2),
+        (SafetyState::ProtectiveStop, 0.04, 0.05),
+        (SafetyState::Unknown, f64::NAN, f64::NAN),
+        (SafetyState::Ok, 0.3, 0.2),
+    ];
+    for (i, &(state, distance, threshold)) in verdicts.iter().enumerate() {
+        let mut s = sample(i as i64 * 1_000_000_000, &vec![distance; n], &template);
+        s.distances.verdict = Some(Verdict {
+            state,
+            cylinder: Some(1),
+            distance,
+            threshold,
+            ..Verdict::unknown(0, String::new())
+        });
+        report.add(&s);
+    }
+    report.finish();
+    let spans: Vec<(SafetyState, i64, i64, u64)> = report
+        .verdicts
+        .iter()
+        .map(|v| {
+            (
+                v.state,
+                v.start_ns / 1_000_000_000,
+                v.end_ns / 1_000_000_000,
+                v.samples,
+            )
+        })
+        .collect();
+    assert_eq!(
+        spans,
+        vec![
+            (SafetyState::Ok, 0, 0, 1),
+            (SafetyState::Warning, 1, 2, 2),
+            (SafetyState::ProtectiveStop, 3, 3, 1),
+            (SafetyState::Unknown, 4, 4, 1),
+            (SafetyState::Ok, 5, 5, 1),
+        ]
+    );
+    assert!(report.violated());
+    assert_eq!(report.unknown_samples(), 1);
+    let worst = report.worst.unwrap();
+    // The stop is worse than a warning further past its own threshold.
+    assert_eq!(worst.time_ns, 3_000_000_000);
+    assert_eq!(worst.cylinder, robot.cylinders()[1].name);
+    assert!((worst.margin - (0.04 - 0.05)).abs() < 1e-12);
 }

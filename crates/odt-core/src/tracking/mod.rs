@@ -303,6 +303,12 @@ impl Tracker {
         self.last_cloud_to_distance
     }
 
+    /// The current map counts as made `now` (its age counts from then): a replay's clock starts
+    /// with its first event, not where the tracker was made.
+    pub fn map_made_at(&mut self, now: Now) {
+        self.map.updated_ns = now.steady_ns;
+    }
+
     /// A map of one's own to change (clouds go into it), starting as the current one.
     pub fn map_to_build_on(&self) -> OccupancyMap {
         (*self.map.map).clone()
@@ -537,7 +543,12 @@ impl Tracker {
                         self.observation(c, obstacle, &report.cylinders[c])
                     })
                     .collect(),
-                    _ => vec![self.observation(c, Obstacle::Any, distance)],
+                    // Constant thresholds need no speed.
+                    _ => vec![Observation {
+                        obstacle: Obstacle::Any,
+                        distance: *distance,
+                        approach_speed: None,
+                    }],
                 };
                 (cylinder.name.as_str(), observations)
             })
@@ -569,7 +580,8 @@ impl Tracker {
         Some(monitor.assess(&situation, now.steady_ns))
     }
 
-    /// One cylinder's distance to one class, with its approach speed when the rates allow.
+    /// One cylinder's distance to one class, with its approach speed when the rates allow (the
+    /// placements ahead and behind are current).
     fn observation(
         &self,
         cylinder: usize,

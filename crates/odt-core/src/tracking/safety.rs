@@ -31,6 +31,18 @@ impl SafetyState {
         }
     }
 
+    /// The state whose `odt_msgs/SafetyState.state` value is `value`.
+    pub fn from_value(value: u8) -> Option<Self> {
+        [
+            SafetyState::Ok,
+            SafetyState::Warning,
+            SafetyState::ProtectiveStop,
+            SafetyState::Unknown,
+        ]
+        .into_iter()
+        .find(|s| *s as u8 == value)
+    }
+
     /// Which of two states wins across cylinders: PROTECTIVE_STOP > UNKNOWN > WARNING > OK.
     pub fn precedence(self) -> u8 {
         match self {
@@ -399,7 +411,7 @@ impl SafetyMonitor {
                     Err(reason) => unknown.push(reason),
                 }
             }
-            let held = self.hold(index, &classes, steady_ns);
+            let held = self.hold(index, &classes, unknown.is_empty(), steady_ns);
             let mut state = classes
                 .iter()
                 .map(|c| c.state)
@@ -439,21 +451,25 @@ impl SafetyMonitor {
             if let Some(class) = deciding.filter(|_| state != SafetyState::Unknown) {
                 let threshold = class.thresholds.distance(level);
                 if state != SafetyState::Ok {
+                    let at = if class.distance.is_finite() {
+                        format!(
+                            "{:.3} m to {} obstacles",
+                            class.distance,
+                            class.obstacle.name()
+                        )
+                    } else {
+                        format!("no {} obstacle within the margin", class.obstacle.name())
+                    };
                     verdict.reasons.push(if class.state == state {
                         format!(
-                            "{name}: {:.3} m to {} obstacles, at or below the {} threshold \
-                            {threshold:.3} m",
-                            class.distance,
-                            class.obstacle.name(),
+                            "{name}: {at}, at or below the {} threshold {threshold:.3} m",
                             level.name(),
                         )
                     } else {
                         format!(
-                            "{name}: {} held: {:.3} m to {} obstacles, not yet above {:.3} m \
-                            (the {} threshold plus safety.hysteresis) for safety.hold_time {} s",
+                            "{name}: {} held: {at}, not yet above {:.3} m (the {} threshold plus \
+                            safety.hysteresis) for safety.hold_time {} s",
                             state.name(),
-                            class.distance,
-                            class.obstacle.name(),
                             threshold + self.policy.hysteresis,
                             level.name(),
                             self.policy.hold_time
@@ -537,8 +553,15 @@ impl SafetyMonitor {
 
     /// The level cylinder `index` is held at after this joint state: raised at once to what its
     /// classes violate, lowered only when every class has been above the held level's threshold
-    /// plus the hysteresis for the hold time.
-    fn hold(&mut self, index: usize, classes: &[ClassVerdict], steady_ns: i64) -> Option<Level> {
+    /// plus the hysteresis for the hold time. `verified`: no observation was left unverified (with
+    /// no class at all, nothing is anywhere: clear).
+    fn hold(
+        &mut self,
+        index: usize,
+        classes: &[ClassVerdict],
+        verified: bool,
+        steady_ns: i64,
+    ) -> Option<Level> {
         let hysteresis = self.policy.hysteresis;
         let hold_ns = (self.policy.hold_time * 1e9).clamp(0.0, i64::MAX as f64) as i64;
         let held = &mut self.held[index];
@@ -565,7 +588,7 @@ impl SafetyMonitor {
             })
             .max()
             .flatten();
-        if sticky >= held.level || classes.is_empty() {
+        if sticky >= held.level || (classes.is_empty() && !verified) {
             held.clear_since = None;
             return held.level;
         }
@@ -623,7 +646,7 @@ pub fn stale_map(age: f64, max: f64) -> String {
 
 /// What the verdict between joint states starts from: the last one, and the times it depends
 /// on (shared by the distance path and the timer, so it is small and copied under a lock).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct LastVerdict {
     /// The verdict of the last distances (none before any).
     pub verdict: Option<Verdict>,
@@ -821,6 +844,30 @@ mod tests {
         assert_eq!(v.state, SafetyState::Warning);
         let v = assess(&mut monitor, [at(Status::Ok, 0.36), clear], 3.8);
         assert_eq!(v.state, SafetyState::Ok);
+    }
+
+    #[test]
+    fn with_nothing_anywhere_a_held_stop_is_left_after_the_hold_time() {
+        let mut monitor = SafetyMonitor::new(policy(None));
+        let clear = at(Status::OutOfRange, f64::INFINITY);
+        let v = assess(&mut monitor, [at(Status::Ok, 0.05), clear], 0.0);
+        assert_eq!(v.state, SafetyState::ProtectiveStop);
+        let empty = [("a", Vec::new()), ("b", Vec::new())];
+        let situation = Situation {
+            stamp_ns: 0,
+            joint_state_age: 0.0,
+            map_age: 0.0,
+            cylinders: &empty,
+            missing_joints: &[],
+        };
+        assert_eq!(
+            monitor.assess(&situation, 100_000_000).state,
+            SafetyState::ProtectiveStop
+        );
+        assert_eq!(
+            monitor.assess(&situation, 700_000_000).state,
+            SafetyState::Ok
+        );
     }
 
     #[test]

@@ -11,10 +11,11 @@ use anyhow::{bail, Context, Result};
 use crate::config::{Config, Level, SafetyConfig, NODE_NAME};
 use crate::distance::Status;
 use crate::robot::{JointTrajectory, RobotModel};
-use crate::ros::msg::{CylinderDistance, DistanceArray};
+use crate::ros::msg::{CylinderDistance, DistanceArray, SafetyState};
 use crate::ros::names::{NodeNames, RosArgs};
 use crate::ros::player::{play, Answer, PlayerSettings};
 use crate::ros::{DdsSettings, NodeSettings};
+use crate::tracking::SafetyState as State;
 
 use super::args::ParamsArgs;
 
@@ -173,6 +174,11 @@ fn write_file(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("{}", path.display()))
 }
 
+/// The name of an `odt_msgs/SafetyState.state` (an unknown value is UNKNOWN).
+fn state_name(state: u8) -> &'static str {
+    State::from_value(state).unwrap_or(State::Unknown).name()
+}
+
 /// A cylinder's distance against its thresholds.
 fn level(result: &CylinderDistance, safety: &SafetyConfig) -> &'static str {
     match result.status {
@@ -244,9 +250,9 @@ impl View {
         }
         self.last_drawn = Some(Instant::now());
         let text = if self.table {
-            self.table_text(answer.distances, answer.played.map(|p| p.0))
+            self.table_text(answer.distances, answer.verdict, answer.played.map(|p| p.0))
         } else {
-            self.line_text(answer.distances, answer.played.map(|p| p.0))
+            self.line_text(answer.distances, answer.verdict, answer.played.map(|p| p.0))
         };
         let mut out = std::io::stdout().lock();
         // A closed stdout (`odt demo | head`) ends nothing here: the demo runs its course.
@@ -254,9 +260,14 @@ impl View {
         let _ = out.flush();
     }
 
-    fn line_text(&self, array: &DistanceArray, time: Option<f64>) -> String {
+    fn line_text(
+        &self,
+        array: &DistanceArray,
+        verdict: Option<&SafetyState>,
+        time: Option<f64>,
+    ) -> String {
         let mut line = format!(
-            "stamp={}.{:09} t={} revision={} closest={} min_distance={} |",
+            "stamp={}.{:09} t={} revision={} closest={} min_distance={} verdict={} |",
             array.header.stamp.sec,
             array.header.stamp.nanosec,
             time.map_or("-".into(), |t| format!("{t:.3}")),
@@ -267,6 +278,7 @@ impl View {
                 &array.closest_cylinder
             },
             distance_text(array.min_distance),
+            verdict.map_or("-", |v| state_name(v.state)),
         );
         for c in &array.cylinders {
             line.push_str(&format!(
@@ -280,7 +292,12 @@ impl View {
         line
     }
 
-    fn table_text(&mut self, array: &DistanceArray, time: Option<f64>) -> String {
+    fn table_text(
+        &mut self,
+        array: &DistanceArray,
+        verdict: Option<&SafetyState>,
+        time: Option<f64>,
+    ) -> String {
         let mut text = String::new();
         // Back to the top of the last table, each line cleared as it is rewritten.
         if self.lines_drawn > 0 {
@@ -330,6 +347,27 @@ impl View {
             ));
         }
         lines.push(String::new());
+        if let Some(v) = verdict {
+            let colour = match State::from_value(v.state) {
+                Some(State::Ok) => "\x1b[32m",
+                Some(State::Warning) => "\x1b[33m",
+                Some(State::ProtectiveStop) => "\x1b[31m",
+                _ => "\x1b[35m",
+            };
+            let decided = if v.cylinder.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " ({} at {:.3} m, threshold {:.3} m)",
+                    v.cylinder, v.distance, v.threshold
+                )
+            };
+            lines.push(format!(
+                "verdict (/safety): {colour}{}\x1b[0m{decided}",
+                state_name(v.state)
+            ));
+            lines.extend(v.reasons.iter().take(3).map(|r| format!("  {r}")));
+        }
         lines.push("Ctrl-C to stop".into());
         for line in &lines {
             text.push_str("\x1b[2K");

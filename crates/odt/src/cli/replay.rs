@@ -1,6 +1,7 @@
 //! `odt replay`: a recorded motion (a rosbag2 MCAP recording or a CSV joint trajectory) through
-//! the node's logic, its distances as CSV, a summary against the safety thresholds, a plot.
-//! Exit status 0: no threshold violated; 2: one was; 1: an error, or samples without a distance.
+//! the node's logic, its distances as CSV, a summary of the safety verdicts and of each cylinder,
+//! a plot. Exit status 0: the verdict was OK throughout; 2: it was WARNING or PROTECTIVE_STOP at
+//! some sample; 1: an error, or samples not verified (no distance, or the verdict UNKNOWN).
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -42,9 +43,12 @@ pub struct ReplayRequest<'a> {
     pub plot: Option<&'a Path>,
 }
 
-/// A threshold was violated: the replay itself went well (exit status 2, not an error).
+/// The verdict was WARNING or PROTECTIVE_STOP at some sample: the replay itself went well (exit
+/// status 2, not an error).
 #[derive(Debug, thiserror::Error)]
-#[error("a safety threshold is violated (see the summary)")]
+#[error(
+    "a safety threshold is violated: the verdict was WARNING or PROTECTIVE_STOP (see the summary)"
+)]
 pub struct ThresholdsViolated;
 
 fn progress_bar(total: u64, unit: &str) -> ProgressBar {
@@ -245,21 +249,38 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             c.violations
                 .iter()
                 .map(|v| {
-                    format!(
-                        "{} {:.3}-{:.3} s (min {:.4} m)",
-                        v.level.name(),
-                        v.start_ns as f64 * 1e-9,
-                        v.end_ns as f64 * 1e-9,
-                        v.min_distance
-                    )
+                    let span = span_text(v.level.name(), v.start_ns, v.end_ns);
+                    format!("{span} (min {:.4} m)", v.min_distance)
                 })
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        let thresholds = c.thresholds.map_or_else(
+            || "speed and separation monitoring".to_string(),
+            |t| format!("warning {} m, stop {} m", t.warning, t.stop),
+        );
         writeln!(
             out,
-            "  {:<16} {minimum}; warning {} m, stop {} m: {violations}",
-            c.name, c.thresholds.warning, c.thresholds.stop
+            "  {:<16} {minimum}; {thresholds}: {violations}",
+            c.name
+        )?;
+    }
+    let spans: Vec<String> = report
+        .verdicts
+        .iter()
+        .map(|v| span_text(v.state.name(), v.start_ns, v.end_ns))
+        .collect();
+    writeln!(out, "  verdict: {}", spans.join(", "))?;
+    if let Some(worst) = &report.worst {
+        writeln!(
+            out,
+            "  worst margin: {:.4} m ({} at {:.3} s: {:.4} m to {} obstacles, threshold {:.4} m)",
+            worst.margin,
+            worst.cylinder,
+            worst.time_ns as f64 * 1e-9,
+            worst.verdict.distance,
+            worst.verdict.obstacle.map_or("any", |o| o.name()),
+            worst.verdict.threshold
         )?;
     }
     for remarks in [&replayer.clouds.skipped, &replayer.clouds.bad_transforms] {
@@ -285,8 +306,29 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
             unverified.join(", ")
         );
     }
+    if let Some(span) = report
+        .verdicts
+        .iter()
+        .find(|v| v.state == crate::tracking::SafetyState::Unknown)
+    {
+        bail!(
+            "{source_name}: not verified: {} samples with the verdict UNKNOWN, the first at {:.3} s: {}",
+            report.unknown_samples(),
+            span.start_ns as f64 * 1e-9,
+            span.reasons.join("; ")
+        );
+    }
     if report.violated() {
         return Err(ThresholdsViolated.into());
     }
     Ok(())
+}
+
+/// A span of samples as the summary table writes it: `NAME START-END s`.
+fn span_text(name: &str, start_ns: i64, end_ns: i64) -> String {
+    format!(
+        "{name} {:.3}-{:.3} s",
+        start_ns as f64 * 1e-9,
+        end_ns as f64 * 1e-9
+    )
 }

@@ -20,7 +20,7 @@ use crate::tracking::{Distances, Integration, MapUpdater, Now, Rejection, Tracke
 
 pub use bag::{BagError, BagReader, BagTopics};
 pub use plot::svg_plot;
-pub use report::{CylinderSummary, Report, Violation};
+pub use report::{CylinderSummary, Report, VerdictSpan, Violation, WorstMargin};
 
 /// One message of a recording, at the time it was recorded (ns).
 #[derive(Clone, Debug)]
@@ -150,6 +150,8 @@ pub struct Replayer {
     pub clouds: CloudCounts,
     /// Joint states that name none of the robot's joints (another robot's on the same topic).
     pub joint_states_ignored: u64,
+    /// An event has been applied (the recording's clock has started).
+    started: bool,
 }
 
 impl Replayer {
@@ -167,6 +169,7 @@ impl Replayer {
             source_name: source_name.to_string(),
             clouds: CloudCounts::default(),
             joint_states_ignored: 0,
+            started: false,
         })
     }
 
@@ -183,6 +186,11 @@ impl Replayer {
     /// Applies one event; pushes the distances it gives rise to onto `samples`.
     pub fn apply(&mut self, event: Event, samples: &mut Vec<Sample>) -> Result<(), ReplayError> {
         let now = Now::at(event.time_ns());
+        if !self.started {
+            // The map the replay starts from is as old as the recording, not as the epoch.
+            self.started = true;
+            self.tracker.map_made_at(now);
+        }
         match event {
             Event::Joints { time_ns, state } => {
                 match self.tracker.joint_state(&state.input(), now) {
@@ -269,9 +277,25 @@ pub fn bag_topics(config: &Config, joint_topic: &str) -> Result<BagTopics, Repla
     })
 }
 
-/// A CSV trajectory as the joint states a recording of it would hold, stamped with its times.
+/// A CSV trajectory as the joint states a recording of it would hold, stamped with its times; the
+/// velocities are the trajectory's own, by central differences of its samples (one-sided at its
+/// ends), as a controller that logs positions would report them.
 pub fn trajectory_events(trajectory: &JointTrajectory) -> impl Iterator<Item = Event> + '_ {
-    trajectory.samples.iter().map(|(time, values)| {
+    let samples = &trajectory.samples;
+    samples.iter().enumerate().map(move |(k, (time, values))| {
+        let before = &samples[k.saturating_sub(1)];
+        let after = &samples[(k + 1).min(samples.len() - 1)];
+        let span = after.0 - before.0;
+        let velocity = if span > 0.0 {
+            after
+                .1
+                .iter()
+                .zip(&before.1)
+                .map(|(a, b)| (a - b) / span)
+                .collect()
+        } else {
+            Vec::new()
+        };
         let time_ns = (time * 1e9).round() as i64;
         Event::Joints {
             time_ns,
@@ -282,7 +306,7 @@ pub fn trajectory_events(trajectory: &JointTrajectory) -> impl Iterator<Item = E
                 },
                 name: trajectory.joints.clone(),
                 position: values.clone(),
-                velocity: Vec::new(),
+                velocity,
                 effort: Vec::new(),
             },
         }

@@ -173,8 +173,11 @@ pub fn svg_plot(report: &Report, title: &str) -> String {
     // Thresholds: one dashed line per distinct value and level.
     let mut lines: Vec<(Level, f64, Vec<&str>)> = Vec::new();
     for c in &report.cylinders {
+        let Some(thresholds) = c.thresholds else {
+            continue;
+        };
         for level in Level::ALL {
-            let value = c.thresholds.distance(level);
+            let value = thresholds.distance(level);
             match lines
                 .iter_mut()
                 .find(|(l, v, _)| *l == level && *v == value)

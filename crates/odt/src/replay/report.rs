@@ -1,5 +1,6 @@
-//! What a replay found: each cylinder's minimum distance (when, against which voxel), the spans
-//! of samples at or below its warning and stop thresholds, and the distances over time.
+//! What a replay found: the safety verdict's spans and its worst margin, each cylinder's minimum
+//! distance (when, against which voxel), the spans of samples at or below its constant warning and
+//! stop thresholds, and the distances over time.
 
 use serde_json::{json, Value};
 
@@ -8,6 +9,7 @@ use nalgebra::Point3;
 
 use crate::distance::{ClosestPair, CylinderDistance, Status};
 use crate::robot::RobotModel;
+use crate::tracking::{SafetyState, Verdict};
 
 use super::Sample;
 
@@ -33,8 +35,9 @@ pub struct CylinderSummary {
     pub name: String,
     /// The link it is fixed to.
     pub link: String,
-    /// Its warning and stop distances.
-    pub thresholds: Thresholds,
+    /// Its constant warning and stop distances (none with speed and separation monitoring: its
+    /// thresholds change with the speed).
+    pub thresholds: Option<Thresholds>,
     /// The sample with the smallest distance (the first of equal ones), and when.
     pub min: Option<(i64, CylinderDistance)>,
     /// OUT_OF_RANGE: no occupied voxel within the margin.
@@ -64,7 +67,8 @@ impl CylinderSummary {
         }
         let distance = (status == Status::Ok).then_some(result.distance);
         for (slot, level) in Level::ALL.into_iter().enumerate() {
-            match distance.filter(|&d| self.thresholds.violates(level, d)) {
+            let violated = |d: &f64| self.thresholds.is_some_and(|t| t.violates(level, *d));
+            match distance.filter(violated) {
                 Some(d) => {
                     let span = self.open[slot].get_or_insert(Violation {
                         level,
@@ -89,6 +93,35 @@ impl CylinderSummary {
     }
 }
 
+/// Consecutive samples with one verdict state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VerdictSpan {
+    /// The state.
+    pub state: SafetyState,
+    /// The first sample of the span, ns.
+    pub start_ns: i64,
+    /// The last sample of the span, ns.
+    pub end_ns: i64,
+    /// The samples in the span.
+    pub samples: u64,
+    /// The reasons of its first sample.
+    pub reasons: Vec<String>,
+}
+
+/// The sample of the most severe verdict whose deciding cylinder came nearest to (or went furthest
+/// past) its threshold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorstMargin {
+    /// When, ns.
+    pub time_ns: i64,
+    /// The verdict then.
+    pub verdict: Verdict,
+    /// The deciding cylinder's name.
+    pub cylinder: String,
+    /// Its distance minus the threshold that decided, m; negative past it.
+    pub margin: f64,
+}
+
 /// Everything a replay reports.
 #[derive(Clone, Debug)]
 pub struct Report {
@@ -105,6 +138,10 @@ pub struct Report {
     /// Every sample's time (ns) and distances in description order (+inf out of range, NaN
     /// without a distance), for the plot.
     pub series: Vec<(i64, Vec<f64>)>,
+    /// The verdict's spans, in time order.
+    pub verdicts: Vec<VerdictSpan>,
+    /// The worst margin of the verdicts, if any had a deciding cylinder.
+    pub worst: Option<WorstMargin>,
 }
 
 impl Report {
@@ -118,7 +155,7 @@ impl Report {
                 .map(|c| CylinderSummary {
                     name: c.name.clone(),
                     link: c.link.clone(),
-                    thresholds: safety.thresholds(&c.name),
+                    thresholds: safety.ssm.is_none().then(|| safety.thresholds(&c.name)),
                     min: None,
                     out_of_range_samples: 0,
                     samples_without_distance: 0,
@@ -131,6 +168,46 @@ impl Report {
             last_ns: None,
             max_distance,
             series: Vec::new(),
+            verdicts: Vec::new(),
+            worst: None,
+        }
+    }
+
+    fn add_verdict(&mut self, time_ns: i64, verdict: &Verdict) {
+        match self.verdicts.last_mut() {
+            Some(span) if span.state == verdict.state => {
+                span.end_ns = time_ns;
+                span.samples += 1;
+            }
+            _ => self.verdicts.push(VerdictSpan {
+                state: verdict.state,
+                start_ns: time_ns,
+                end_ns: time_ns,
+                samples: 1,
+                reasons: verdict.reasons.clone(),
+            }),
+        }
+        let margin = verdict.distance - verdict.threshold;
+        let name = verdict
+            .cylinder
+            .and_then(|c| self.cylinders.get(c))
+            .map(|c| c.name.clone());
+        if let Some(cylinder) = name.filter(|_| margin.is_finite()) {
+            // The worst state first (a stop over a warning), then the least margin in it.
+            let rank =
+                |state: SafetyState, margin: f64| (std::cmp::Reverse(state.precedence()), margin);
+            let worse = self.worst.as_ref().is_none_or(|w| {
+                rank(verdict.state, margin).partial_cmp(&rank(w.verdict.state, w.margin))
+                    == Some(std::cmp::Ordering::Less)
+            });
+            if worse {
+                self.worst = Some(WorstMargin {
+                    time_ns,
+                    verdict: verdict.clone(),
+                    cylinder,
+                    margin,
+                });
+            }
         }
     }
 
@@ -145,6 +222,9 @@ impl Report {
             .zip(&sample.distances.report.cylinders)
         {
             summary.add(sample.time_ns, result);
+        }
+        if let Some(verdict) = &sample.distances.verdict {
+            self.add_verdict(sample.time_ns, verdict);
         }
         self.series.push((
             sample.time_ns,
@@ -170,9 +250,20 @@ impl Report {
         }
     }
 
-    /// Some cylinder violated a threshold (once [`Self::finish`] has closed the open spans).
+    /// The verdict was WARNING or PROTECTIVE_STOP at some sample.
     pub fn violated(&self) -> bool {
-        self.cylinders.iter().any(|c| !c.violations.is_empty())
+        self.verdicts
+            .iter()
+            .any(|v| matches!(v.state, SafetyState::Warning | SafetyState::ProtectiveStop))
+    }
+
+    /// Samples whose verdict was UNKNOWN: nothing verified there.
+    pub fn unknown_samples(&self) -> u64 {
+        self.verdicts
+            .iter()
+            .filter(|v| v.state == SafetyState::Unknown)
+            .map(|v| v.samples)
+            .sum()
     }
 
     /// Samples without a distance, over all cylinders.
@@ -218,8 +309,8 @@ impl Report {
                 json!({
                     "name": c.name,
                     "link": c.link,
-                    "warning_distance": c.thresholds.warning,
-                    "stop_distance": c.thresholds.stop,
+                    "warning_distance": c.thresholds.map(|t| t.warning),
+                    "stop_distance": c.thresholds.map(|t| t.stop),
                     "min_distance": min.map_or(Value::Null, |m| json!(m.distance)),
                     "min_time": min_time,
                     "in_collision": min.is_some_and(|m| m.in_collision),
@@ -246,6 +337,36 @@ impl Report {
         document.insert("max_distance".into(), json!(self.max_distance));
         document.insert("violated".into(), json!(self.violated()));
         document.insert("unverified_samples".into(), json!(self.unverified()));
+        document.insert("unknown_samples".into(), json!(self.unknown_samples()));
+        let spans: Vec<Value> = self
+            .verdicts
+            .iter()
+            .map(|v| {
+                json!({
+                    "state": v.state.name(),
+                    "start": seconds_number(v.start_ns),
+                    "end": seconds_number(v.end_ns),
+                    "samples": v.samples,
+                    "reasons": v.reasons,
+                })
+            })
+            .collect();
+        document.insert("verdicts".into(), Value::Array(spans));
+        let finite = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+        document.insert(
+            "worst_margin".into(),
+            self.worst.as_ref().map_or(Value::Null, |w| {
+                json!({
+                    "time": seconds_number(w.time_ns),
+                    "state": w.verdict.state.name(),
+                    "cylinder": w.cylinder,
+                    "obstacle": w.verdict.obstacle.map(|o| o.name()),
+                    "distance": finite(w.verdict.distance),
+                    "threshold": finite(w.verdict.threshold),
+                    "margin": w.margin,
+                })
+            }),
+        );
         document.insert("cylinders".into(), Value::Array(cylinders));
         Value::Object(document)
     }

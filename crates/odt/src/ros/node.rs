@@ -110,7 +110,7 @@ pub trait Outputs {
 /// depends on, and the publisher of `safety` (replaced when DDS is rebuilt).
 #[derive(Default)]
 pub struct SafetyShared {
-    last: Mutex<Option<LastVerdict>>,
+    last: Mutex<LastVerdict>,
     publisher: Mutex<Option<ros2_client::dds::Publisher<SafetyState>>>,
     /// Verdicts the timer could not publish.
     not_sent: std::sync::atomic::AtomicU64,
@@ -120,22 +120,17 @@ impl SafetyShared {
     /// Nothing verified yet, on a map that became current at steady `map_updated_ns`.
     fn new(map_updated_ns: i64) -> Self {
         Self {
-            last: Mutex::new(Some(LastVerdict {
-                verdict: None,
-                joint_state_stamp_ns: None,
-                joint_state_ns: None,
-                computing_since_ns: None,
+            last: Mutex::new(LastVerdict {
                 map_updated_ns,
-            })),
+                ..LastVerdict::default()
+            }),
             ..Self::default()
         }
     }
 
     fn update(&self, change: impl FnOnce(&mut LastVerdict)) {
         if let Ok(mut last) = self.last.lock() {
-            if let Some(last) = last.as_mut() {
-                change(last);
-            }
+            change(&mut last);
         }
     }
 
@@ -174,8 +169,9 @@ fn safety_timer(
         }
         // A late wake-up does not bunch the ticks that were missed.
         next = (next + period).max(std::time::Instant::now());
-        let last = shared.last.lock().ok().and_then(|l| l.clone());
-        let Some(last) = last else { continue };
+        let Some(last) = shared.last.lock().ok().map(|l| l.clone()) else {
+            continue;
+        };
         let verdict = policy.verdict_between(&last, clock.now());
         if shared
             .publish(SafetyState::new(&verdict, &cylinders, &frame))

@@ -1,6 +1,6 @@
 //! The demo's other half: a joint trajectory played as `joint_states` over DDS at a fixed rate,
 //! in a loop, as a robot driver would publish them; the node's `distances` received back, each
-//! with the positions it answers.
+//! with the positions it answers and the node's safety verdict of it.
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -10,7 +10,7 @@ use futures::{FutureExt, StreamExt};
 use crate::robot::JointTrajectory;
 
 use super::dds::{new_node, publisher, reliable, spin, subscription, DdsSettings};
-use super::msg::{DistanceArray, Header, JointState, Time};
+use super::msg::{DistanceArray, Header, JointState, SafetyState, Time};
 use super::names::{NodeNames, RosArgs};
 use super::NodeError;
 
@@ -32,6 +32,9 @@ pub struct Answer<'a> {
     /// The trajectory's time and the positions published with the distances' stamp; `None`
     /// when the stamp is not one of the recent joint states (another publisher's).
     pub played: Option<(f64, &'a [f64])>,
+    /// The node's verdict of the same joint state, if it arrived first (it is published first,
+    /// on another topic).
+    pub verdict: Option<&'a SafetyState>,
 }
 
 /// Joint states remembered for matching answers to them.
@@ -50,16 +53,19 @@ pub fn play(
     let mut node = new_node(&context, &names, false)?;
     let joint_states = publisher::<JointState>(&mut node, &names, "joint_states", reliable(10))?;
     let distances = subscription::<DistanceArray>(&mut node, &names, "distances", reliable(10))?;
+    let safety = subscription::<SafetyState>(&mut node, &names, "safety", reliable(10))?;
     spin(&mut node)?;
 
     let (first, last) = trajectory.span();
     let period = last - first;
     let started = Instant::now();
     let mut sent: VecDeque<(Time, f64, Vec<f64>)> = VecDeque::with_capacity(REMEMBERED);
+    let mut verdicts: VecDeque<SafetyState> = VecDeque::with_capacity(REMEMBERED);
     let tick = Duration::from_secs_f64(1.0 / settings.rate.max(1e-3));
     smol::block_on(async {
         let mut timer = smol::Timer::interval(tick);
         let mut answers = std::pin::pin!(distances.async_stream());
+        let mut states = std::pin::pin!(safety.async_stream());
         loop {
             futures::select! {
                 _ = timer.next().fuse() => {
@@ -91,7 +97,16 @@ pub fn play(
                             .iter()
                             .find(|(stamp, _, _)| *stamp == array.header.stamp)
                             .map(|(_, time, positions)| (*time, positions.as_slice()));
-                        on_answer(Answer { distances: &array, played });
+                        let verdict = verdicts.iter().find(|v| v.header.stamp == array.header.stamp);
+                        on_answer(Answer { distances: &array, played, verdict });
+                    }
+                }
+                state = states.select_next_some() => {
+                    if let Ok((state, _)) = state {
+                        if verdicts.len() == REMEMBERED {
+                            verdicts.pop_front();
+                        }
+                        verdicts.push_back(state);
                     }
                 }
                 _ = stop.recv().fuse() => break,
