@@ -189,13 +189,34 @@ class Answers(Listener):
                     self.latency[key] = sample.latency
 
 
-def drive(dds, prefix, names, steps, rate, seconds, answer_topic):
-    """Publishes joint states at `rate` for `seconds`; returns (sent {stamp: time}, Answers)."""
+class Verdicts(Listener):
+    """Notes when the verdict of each joint state arrives (the timer's, stamped with the node's clock, match
+    none)."""
+
+    def __init__(self):
+        super().__init__()
+        self.arrived = {}
+        self.lock = threading.Lock()
+
+    def on_data_available(self, reader):
+        now = time.perf_counter()
+        for sample in reader.take(N=1000):
+            if not isinstance(sample, w.InvalidSample):
+                with self.lock:
+                    self.arrived.setdefault((sample.header.stamp.sec, sample.header.stamp.nanosec), now)
+
+
+def drive(dds, prefix, names, steps, rate, seconds, answer_topic, verdicts=None):
+    """Publishes joint states at `rate` for `seconds`; returns (sent {stamp: time}, Answers). With `verdicts`
+    (a Verdicts listener), the node's `safety` topic is read too, as a safety controller would."""
     answers = Answers()
     writer = w.writer(dds, w.topic_name(f"{prefix}joint_states"), w.JointState)
     reader = w.reader(dds, w.topic_name(answer_topic), w.DistanceArray, depth=1000, listener=answers)
     w.wait_matched(writer, 30)
     w.wait_matched(reader, 30)
+    if verdicts is not None:
+        safety = w.reader(dds, w.topic_name(f"{prefix}safety"), w.SafetyState, depth=1000, listener=verdicts)
+        w.wait_matched(safety, 30)
     sent = {}
     period = 1.0 / rate
     count = int(rate * seconds)
@@ -216,12 +237,17 @@ def drive(dds, prefix, names, steps, rate, seconds, answer_topic):
     return sent, answers
 
 
-def summary(sent, answers, node_latency=True):
+def summary(sent, answers, node_latency=True, verdicts=None):
     with answers.lock:
         trips = [answers.arrived[k] - t for k, t in sent.items() if k in answers.arrived]
         latencies = [answers.latency[k] for k in sent if k in answers.latency]
     result = {"sent": len(sent), "answered": len(trips), "round_trip_p50_ms": 1e3 * percentile(trips, 0.5),
               "round_trip_p99_ms": 1e3 * percentile(trips, 0.99)}
+    if verdicts is not None:
+        with verdicts.lock:
+            judged = [verdicts.arrived[k] - t for k, t in sent.items() if k in verdicts.arrived]
+        result |= {"verdicts": len(judged), "verdict_round_trip_p50_ms": 1e3 * percentile(judged, 0.5),
+                   "verdict_round_trip_p99_ms": 1e3 * percentile(judged, 0.99)}
     if node_latency:
         result |= {"node_latency_p50_ms": 1e3 * percentile(latencies, 0.5),
                    "node_latency_p99_ms": 1e3 * percentile(latencies, 0.99)}
@@ -316,9 +342,12 @@ def main():
     ap.add_argument("--clouds", type=float, default=0.0,
                     help="stream the scenario's depth cloud at this rate (Hz) and compare the latency at the "
                          "first rate with and without it")
+    ap.add_argument("--margin", type=float, help="distance.max_distance instead of the scenario's margin, m")
     ap.add_argument("--ssm", action="store_true",
                     help="the verdict by speed and separation monitoring (safety.ssm.enabled) instead of the "
                          "constant thresholds")
+    ap.add_argument("--verdicts", action="store_true",
+                    help="also read the node's safety topic and time the verdicts' round trips")
     ap.add_argument("--cloud-publisher", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--echo", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cylinders", type=int, default=8, help=argparse.SUPPRESS)
@@ -332,6 +361,7 @@ def main():
     out = pathlib.Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     margin, configs, cad = read_scenario(args.scenario)
+    margin = args.margin if args.margin is not None else margin
     urdf, description = write_robot(out, configs)
     map_file = write_map(args, out, cad)
     params = out / "node_latency.yaml"
@@ -363,14 +393,15 @@ def main():
             print(cloud_table(results))
             return
         for rate in [float(r) for r in args.rates.split(",")]:
-            odt_sent, odt_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances")
+            verdicts = Verdicts() if args.verdicts else None
+            odt_sent, odt_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances", verdicts)
             total_sent += len(odt_sent)
             # The node's own account of what it did not answer (its counters are cumulative).
             values = node_counters(diagnostics, total_sent)
             not_answered = {key: int(values[key]) - before[key] for key in before}
             before = {key: int(values[key]) for key in before}
             echo_sent, echo_answers = drive(dds, "/echo/", names, steps, rate, args.seconds, "/echo/distances")
-            entry = {"odt": summary(odt_sent, odt_answers) | not_answered,
+            entry = {"odt": summary(odt_sent, odt_answers, verdicts=verdicts) | not_answered,
                      "echo": summary(echo_sent, echo_answers, node_latency=False)}
             entry["ratio_p50"] = entry["odt"]["round_trip_p50_ms"] / entry["echo"]["round_trip_p50_ms"]
             entry["ratio_p99"] = entry["odt"]["round_trip_p99_ms"] / entry["echo"]["round_trip_p99_ms"]

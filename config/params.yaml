@@ -87,8 +87,8 @@
       # comparison and not for safety use (it misses a nearest voxel whose center lies outside that box, even a large
       # pruned leaf the cylinder is inside). Default search, one of search, bounding_box.
       method: search
-    # The ROS 2 node (`odt run`): topics joint_states (in), distances, distance_markers, /diagnostics (out), services
-    # ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2 node.
+    # The ROS 2 node (`odt run`): topics joint_states (in), distances, safety, distance_markers, /diagnostics (out),
+    # services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2 node.
     node:
       # How the services are carried over DDS, as the caller's ROS middleware does it: "fastrtps" (rmw_fastrtps_cpp,
       # ROS 2's default) or "cyclonedds" (rmw_cyclonedds_cpp). Default fastrtps, one of fastrtps, cyclonedds.

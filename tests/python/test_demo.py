@@ -122,7 +122,7 @@ def test_the_demo_plays_the_shipped_trajectory_and_shows_the_nodes_reference_dis
             assert level == expected, (c.cylinder, c.distance, level)
     # The trajectory reaches over the table: some line shows a warning.
     assert any(level == "warning" for line in lines.values() for _, level in line["cylinders"].values())
-    # The verdict shown is the node's on /safety for the same joint state (when it came before the distances).
+    # The verdict shown is the node's on /safety for the same joint state (when it came before the next distances).
     by_verdict = {(v.header.stamp.sec, v.header.stamp.nanosec): v for v in verdicts}
     shown = [(stamp, line["verdict"]) for stamp, line in lines.items() if line["verdict"] != "-"]
     assert len(shown) >= len(lines) // 2, output

@@ -255,12 +255,15 @@ impl DistanceQuery {
                 .collect(),
             voxels_in_region: 0,
         };
-        let structure = if map.has_structure() {
+        // One class alone needs no voxel classified.
+        let structure = if !map.has_structure() {
+            none()
+        } else if map.has_sensed() {
             self.run_on(map, cylinders, &prepared, |v| {
                 map.voxel_sources(v).structure
             })
         } else {
-            none()
+            self.run_on(map, cylinders, &prepared, |_| true)
         };
         let sensed = if !map.has_sensed() {
             none()

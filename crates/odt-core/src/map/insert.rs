@@ -91,10 +91,12 @@ impl OccupancyMap {
                 cells.subtract(FREE, Some((&self.static_cells, super::PROTECTED)), 0);
         }
         // Structure a ray passed through is no longer known to be structure: should it be
-        // occupied still or again, a sensor says so.
+        // occupied still or again, a sensor says so: the map then holds cells of a sensor's.
         if !self.static_cells.is_empty() {
-            self.static_cells
+            let unmarked = self
+                .static_cells
                 .subtract(super::STRUCTURE, Some((&cells, FREE)), 0);
+            self.sensed |= unmarked > 0;
         }
         report.free_cells = cells.count(FREE);
         report.occupied_cells = cells.count(HIT);

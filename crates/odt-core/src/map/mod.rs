@@ -208,8 +208,8 @@ pub struct OccupancyMap {
     /// structure (CAD models, `map.file`), not a sensor's, until a ray contradicts them.
     static_cells: BrickMap<2>,
     protect_static: bool,
-    /// Sensors have put occupied cells in (a map without any needs no search for sensed
-    /// obstacles).
+    /// Sensors have put occupied cells in, or a ray has unmarked structure (a map without needs
+    /// no search for sensed obstacles, and none of its occupied cells is sensed).
     sensed: bool,
     /// Threads an insertion may use (the node leaves cores to the distances).
     insert_threads: usize,
@@ -468,7 +468,8 @@ impl OccupancyMap {
         !self.static_cells.is_empty()
     }
 
-    /// Sensors have put occupied cells into the map since it was made or reset.
+    /// Sensors have put occupied cells into the map, or contradicted structure, since it was made
+    /// or reset. Without, every occupied cell is structure.
     pub fn has_sensed(&self) -> bool {
         self.sensed
     }

@@ -986,8 +986,9 @@ pub const GROUPS: &[(&str, &str)] = &[
     ),
     (
         "node",
-        "The ROS 2 node (`odt run`): topics joint_states (in), distances, distance_markers, /diagnostics \
-         (out), services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2 node.",
+        "The ROS 2 node (`odt run`): topics joint_states (in), distances, safety, distance_markers, \
+         /diagnostics (out), services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any \
+         ROS 2 node.",
     ),
     (
         "clouds",

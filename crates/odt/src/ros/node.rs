@@ -567,6 +567,16 @@ impl<O: Outputs> Node<O> {
         };
         let header = message.header.clone();
         self.latencies.push(message.latency);
+        let sent = self.outputs.distances(message);
+        self.tracker.published(sent.is_ok());
+        if let Err(e) = sent {
+            self.log.throttled(
+                "publish",
+                LogLevel::Error,
+                &format!("distances: could not publish: {e}"),
+            );
+        }
+        // The verdict after the distances: its publication does not delay theirs.
         if let Some(verdict) = &distances.verdict {
             let state =
                 SafetyState::new(verdict, self.tracker.robot().cylinders(), &self.world_frame);
@@ -585,15 +595,6 @@ impl<O: Outputs> Node<O> {
                     &format!("safety: could not publish: {e}"),
                 );
             }
-        }
-        let sent = self.outputs.distances(message);
-        self.tracker.published(sent.is_ok());
-        if let Err(e) = sent {
-            self.log.throttled(
-                "publish",
-                LogLevel::Error,
-                &format!("distances: could not publish: {e}"),
-            );
         }
         if let Some(period) = self.marker_period_ns {
             if self

@@ -32,9 +32,27 @@ pub struct Answer<'a> {
     /// The trajectory's time and the positions published with the distances' stamp; `None`
     /// when the stamp is not one of the recent joint states (another publisher's).
     pub played: Option<(f64, &'a [f64])>,
-    /// The node's verdict of the same joint state, if it arrived first (it is published first,
-    /// on another topic).
+    /// The node's verdict of the same joint state (published just after the distances, on
+    /// another topic), if it came before the next distances.
     pub verdict: Option<&'a SafetyState>,
+}
+
+/// `distances` with the joint state of its stamp among those `sent` (stamp, trajectory time,
+/// positions), and its `verdict`.
+fn answer_to<'a>(
+    sent: &'a VecDeque<(Time, f64, Vec<f64>)>,
+    distances: &'a DistanceArray,
+    verdict: Option<&'a SafetyState>,
+) -> Answer<'a> {
+    let played = sent
+        .iter()
+        .find(|(stamp, _, _)| *stamp == distances.header.stamp)
+        .map(|(_, time, positions)| (*time, positions.as_slice()));
+    Answer {
+        distances,
+        played,
+        verdict,
+    }
 }
 
 /// Joint states remembered for matching answers to them.
@@ -62,6 +80,7 @@ pub fn play(
     let mut sent: VecDeque<(Time, f64, Vec<f64>)> = VecDeque::with_capacity(REMEMBERED);
     let mut verdicts: VecDeque<SafetyState> = VecDeque::with_capacity(REMEMBERED);
     let tick = Duration::from_secs_f64(1.0 / settings.rate.max(1e-3));
+    let mut pending: Option<DistanceArray> = None;
     smol::block_on(async {
         let mut timer = smol::Timer::interval(tick);
         let mut answers = std::pin::pin!(distances.async_stream());
@@ -93,16 +112,24 @@ pub fn play(
                 }
                 answer = answers.select_next_some() => {
                     if let Ok((array, _)) = answer {
-                        let played = sent
-                            .iter()
-                            .find(|(stamp, _, _)| *stamp == array.header.stamp)
-                            .map(|(_, time, positions)| (*time, positions.as_slice()));
-                        let verdict = verdicts.iter().find(|v| v.header.stamp == array.header.stamp);
-                        on_answer(Answer { distances: &array, played, verdict });
+                        // The node publishes the verdict just after the distances: they wait for it,
+                        // until the next distances come.
+                        let verdict = verdicts.iter().find(|v| v.header.stamp == array.header.stamp).cloned();
+                        match verdict {
+                            Some(v) => on_answer(answer_to(&sent, &array, Some(&v))),
+                            None => {
+                                if let Some(previous) = pending.replace(array) {
+                                    on_answer(answer_to(&sent, &previous, None));
+                                }
+                            }
+                        }
                     }
                 }
                 state = states.select_next_some() => {
                     if let Ok((state, _)) = state {
+                        if let Some(array) = pending.take_if(|a| a.header.stamp == state.header.stamp) {
+                            on_answer(answer_to(&sent, &array, Some(&state)));
+                        }
                         if verdicts.len() == REMEMBERED {
                             verdicts.pop_front();
                         }
