@@ -139,7 +139,8 @@ fn distances_of(f: &Fixtures, robot: RobotModel, named: &[(String, f64)]) {
         .joint_state(&input, SystemClock::default().now())
         .is_ok()
     {
-        tracker.answer(1, 0, SystemClock::default().now());
+        let mut distances = tracker.answer(1, 0);
+        tracker.judge(&mut distances, SystemClock::default().now());
     }
 }
 

@@ -153,7 +153,7 @@ pub struct Distances {
     /// With speed and separation monitoring: the distances to static and to sensed obstacles
     /// apart (`report` is the nearer of each pair).
     pub classes: Option<ClassReports>,
-    /// The safety verdict (none without a safety policy).
+    /// The safety verdict, once judged ([`Tracker::judge`]; none without a safety policy).
     pub verdict: Option<Verdict>,
 }
 
@@ -324,9 +324,7 @@ impl Tracker {
     ) -> (Arc<OccupancyMap>, Option<Distances>) {
         let revision = self.map.revision + 1;
         let old = std::mem::replace(&mut self.map, MapSnapshot::new(map, revision, now));
-        let answer = self
-            .last_stamp_ns
-            .map(|stamp| self.distances_at(stamp, now));
+        let answer = self.last_stamp_ns.map(|stamp| self.distances_at(stamp));
         (old.map, answer)
     }
 
@@ -437,16 +435,17 @@ impl Tracker {
         }
     }
 
-    /// The `used` joint states applied since the last answer are answered `now`: the last
-    /// one's positions stand at `stamp_ns` (into the history, the stamp of the distances); the
-    /// ones before it were superseded (skipped). Returns the distances to publish.
-    pub fn answer(&mut self, used: u64, stamp_ns: i64, now: Now) -> Distances {
+    /// The `used` joint states applied since the last answer are answered: the last one's
+    /// positions stand at `stamp_ns` (into the history, the stamp of the distances); the ones
+    /// before it were superseded (skipped). Returns the distances to publish (to judge:
+    /// [`Self::judge`]).
+    pub fn answer(&mut self, used: u64, stamp_ns: i64) -> Distances {
         self.counters.joint_states_skipped += used.saturating_sub(1);
         if let Ok(mut history) = self.history.lock() {
             history.push(stamp_ns, self.positions.clone());
         }
         self.last_stamp_ns = Some(stamp_ns);
-        self.distances_at(stamp_ns, now)
+        self.distances_at(stamp_ns)
     }
 
     /// Counts the messages of `publisher` that never arrived before this one, `sequence`.
@@ -480,9 +479,9 @@ impl Tracker {
         }
     }
 
-    /// The distances of every cylinder at the last known positions, on the current map, and
-    /// their verdict `now`.
-    fn distances_at(&mut self, stamp_ns: i64, now: Now) -> Distances {
+    /// The distances of every cylinder at the last known positions, on the current map (not yet
+    /// judged: [`Self::judge`]).
+    fn distances_at(&mut self, stamp_ns: i64) -> Distances {
         self.robot.place_into(&self.positions, &mut self.placement);
         let cylinders = PlacedCylinder::place_all(self.robot.cylinders(), &self.placement);
         let by_class = self
@@ -497,7 +496,7 @@ impl Tracker {
         } else {
             (self.query.run(&self.map.map, &cylinders), None)
         };
-        let mut distances = Distances {
+        Distances {
             stamp_ns,
             report,
             cylinders,
@@ -505,9 +504,14 @@ impl Tracker {
             margin: self.query.margin,
             classes,
             verdict: None,
-        };
-        distances.verdict = self.verdict(&distances, now);
-        distances
+        }
+    }
+
+    /// The verdict of `distances` (the last ones answered: at the current positions) at `now`,
+    /// into them; none without a safety policy. Apart from [`Self::answer`] so that the node
+    /// publishes the distances before it judges them.
+    pub fn judge(&mut self, distances: &mut Distances, now: Now) {
+        distances.verdict = self.verdict(distances, now);
     }
 
     /// The verdict of `distances` at `now`.

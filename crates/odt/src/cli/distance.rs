@@ -51,7 +51,7 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result
         .joint_state(&input, now)
         .map_err(|e| anyhow::anyhow!("--joints: {e}"))?;
     let started = Instant::now();
-    let distances = tracker.answer(1, 0, now);
+    let distances = tracker.answer(1, 0);
     let latency = started.elapsed().as_secs_f64();
     let robot = tracker.robot();
     let mut out = std::io::stdout().lock();

@@ -207,7 +207,8 @@ impl Replayer {
                         })
                     }
                 }
-                let distances = self.tracker.answer(1, state.header.stamp.nanos(), now);
+                let mut distances = self.tracker.answer(1, state.header.stamp.nanos());
+                self.tracker.judge(&mut distances, now);
                 // The report's time: the stamp, or where there is none, the recording's time.
                 let time_ns = if distances.stamp_ns == 0 {
                     time_ns
@@ -250,7 +251,8 @@ impl Replayer {
                 self.clouds.degenerate_rays += degenerate_rays as u64;
                 let map = Arc::new(self.updater.snapshot(None));
                 // As the node does: the new map is answered with the last joint state.
-                if let (_, Some(distances)) = self.tracker.map_changed(map, now) {
+                if let (_, Some(mut distances)) = self.tracker.map_changed(map, now) {
+                    self.tracker.judge(&mut distances, now);
                     let time_ns = now.steady_ns.max(distances.stamp_ns);
                     samples.push(Sample { time_ns, distances });
                 }

@@ -359,8 +359,8 @@ impl<O: Outputs> Node<O> {
     /// last answer, the last of them stamped `stamp`.
     fn answer(&mut self, used: u64, stamp: Time, since: Since) {
         self.last_since = Some(since);
-        let distances = self.watched(|tracker, now| tracker.answer(used, stamp.nanos(), now));
-        self.publish(&distances, since);
+        let distances = self.watched(|tracker, _| tracker.answer(used, stamp.nanos()));
+        self.publish(distances, since);
     }
 
     /// A new map from the sensing thread: current from now on, and answered with the last joint
@@ -374,7 +374,7 @@ impl<O: Outputs> Node<O> {
             let _ = link.recycle.try_send(replaced);
         }
         if let (Some(distances), Some(since)) = (answer, self.last_since) {
-            self.publish(&distances, since);
+            self.publish(distances, since);
         }
         self.tracker
             .cloud_answered(update.cloud_arrived_ns, self.clock.now());
@@ -423,7 +423,7 @@ impl<O: Outputs> Node<O> {
                 );
                 self.log.log(LogLevel::Info, &text);
                 if let (Some(distances), Some(since)) = (answer, self.last_since) {
-                    self.publish(&distances, since);
+                    self.publish(distances, since);
                 }
             }
             Err(e) => self.log.log(LogLevel::Error, &format!("~/clear_map: {e}")),
@@ -552,11 +552,11 @@ impl<O: Outputs> Node<O> {
         self.log.throttled(&key, line.level, &text);
     }
 
-    /// Publishes `distances` (and their markers, at most at the marker rate); `since` is when
-    /// what they answer arrived.
-    fn publish(&mut self, distances: &Distances, since: Since) {
+    /// Publishes `distances` (and their markers, at most at the marker rate), then judges them
+    /// and publishes the verdict; `since` is when what they answer arrived.
+    fn publish(&mut self, mut distances: Distances, since: Since) {
         let mut message = DistanceArray::new(
-            distances,
+            &distances,
             self.tracker.robot().cylinders(),
             &self.world_frame,
         );
@@ -576,7 +576,9 @@ impl<O: Outputs> Node<O> {
                 &format!("distances: could not publish: {e}"),
             );
         }
-        // The verdict after the distances: its publication does not delay theirs.
+        // The verdict after the distances: neither its computation nor its publication delays
+        // theirs.
+        self.watched(|tracker, now| tracker.judge(&mut distances, now));
         if let Some(verdict) = &distances.verdict {
             let state =
                 SafetyState::new(verdict, self.tracker.robot().cylinders(), &self.world_frame);
@@ -602,7 +604,7 @@ impl<O: Outputs> Node<O> {
                 .is_none_or(|t| now.steady_ns.saturating_sub(t) >= period)
             {
                 self.last_markers_ns = Some(now.steady_ns);
-                if let Err(e) = self.outputs.markers(MarkerArray::new(distances, &header)) {
+                if let Err(e) = self.outputs.markers(MarkerArray::new(&distances, &header)) {
                     self.log.throttled(
                         "markers",
                         LogLevel::Warn,
