@@ -1,6 +1,8 @@
 //! `odt run`: the ROS 2 node. One [`Node`] value with one method per event (joint states, a map
 //! update, a save, a clear, a tick, a DDS failure), each testable without DDS; the run loop
 //! only waits for the next event and hands it over. Everything computed comes from the tracking.
+//! The safety verdict between joint states comes from a timer on a thread of its own, so that it
+//! goes on when this loop is busy or stuck.
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -109,7 +111,7 @@ pub trait Outputs {
 /// What the distance path and the safety timer share: the last verdict and the times it
 /// depends on, and the publisher of `safety` (replaced when DDS is rebuilt).
 #[derive(Default)]
-pub struct SafetyShared {
+struct SafetyShared {
     last: Mutex<LastVerdict>,
     publisher: Mutex<Option<ros2_client::dds::Publisher<SafetyState>>>,
     /// Verdicts the timer could not publish.
@@ -267,11 +269,6 @@ impl<O: Outputs> Node<O> {
             safety_not_sent_at_last_report: 0,
             tracker,
         }
-    }
-
-    /// What the node shares with its safety timer.
-    pub fn safety_shared(&self) -> Arc<SafetyShared> {
-        self.safety.clone()
     }
 
     /// Runs `compute` (a distance computation) with the safety timer's watchdog on it.
