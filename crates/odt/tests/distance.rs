@@ -1135,3 +1135,62 @@ fn single_on(map: &OccupancyMap, cylinder: &PlacedCylinder, max_distance: f64) -
     };
     query.run(map, &[Some(cylinder.clone())]).cylinders[0]
 }
+
+#[test]
+fn distances_by_class_split_the_nearest_between_structure_and_sensed_cells() {
+    let mut random = Random(20261218);
+    let structure = random_map(&mut random, 0.05);
+    let sensed = random_map(&mut random, 0.05);
+    // One map holding both: each cell from the map it came from.
+    let mut map = map_at(0.05);
+    let keys = |m: &OccupancyMap| {
+        let mut keys = Vec::new();
+        m.for_each_occupied(None, |v| {
+            let side = 1u16 << (16 - v.depth);
+            for i in 0..u32::from(side).pow(3) {
+                let i = i as u16;
+                keys.push(Key([
+                    v.min_key.0[0] + i % side,
+                    v.min_key.0[1] + i / side % side,
+                    v.min_key.0[2] + i / side / side,
+                ]));
+            }
+        });
+        keys
+    };
+    map.insert_hits(keys(&structure), true);
+    map.insert_hits(keys(&sensed), false);
+    let voxels = occupied_voxels(&map);
+    let cylinders: Vec<Option<PlacedCylinder>> = (0..12)
+        .map(|_| Some(random_cylinder(&mut random, &map, &voxels)))
+        .chain([None])
+        .collect();
+    for method in [Method::Search, Method::BoundingBox] {
+        let query = DistanceQuery {
+            margin: 0.3,
+            method,
+        };
+        let all = query.run(&map, &cylinders);
+        let (nearest, classes) = query.run_by_class(&map, &cylinders);
+        let (by_structure, by_sensed) = (classes.structure.unwrap(), classes.sensed.unwrap());
+        for (i, whole) in all.cylinders.iter().enumerate() {
+            let (a, b) = (&by_structure.cylinders[i], &by_sensed.cylinders[i]);
+            assert_eq!(nearest.cylinders[i].status, whole.status, "{method:?} {i}");
+            if whole.status == Status::NoPose {
+                assert_eq!((a.status, b.status), (Status::NoPose, Status::NoPose));
+                continue;
+            }
+            // Every voxel is of one class at least: the nearer class is the nearest voxel.
+            assert_eq!(a.distance.min(b.distance), whole.distance, "{method:?} {i}");
+            assert_eq!(
+                nearest.cylinders[i].distance.to_bits(),
+                whole.distance.to_bits()
+            );
+        }
+        assert!(by_structure
+            .cylinders
+            .iter()
+            .zip(&by_sensed.cylinders)
+            .any(|(a, b)| a.distance != b.distance));
+    }
+}

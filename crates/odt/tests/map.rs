@@ -313,3 +313,48 @@ fn a_ray_without_direction_is_skipped_and_counted_its_hit_kept() {
         .collect();
     assert_eq!(free.len(), 5, "{free:?}");
 }
+
+#[test]
+fn an_occupied_leaf_is_structure_or_sensed_as_its_cells_are_and_a_pruned_mix_is_both() {
+    let mut map = OccupancyMap::new(0.05, OccupancyParams::default()).unwrap();
+    // Whole aligned blocks of 8^3 cells (pruned into one leaf each: one hit per cell): of
+    // structure, of a sensor's, and half of each; and single cells of both around them.
+    let block =
+        |x: u16| (0..512u16).map(move |i| Key([x + i % 8, 32768 + i / 8 % 8, 32768 + i / 64]));
+    let mut structure: Vec<Key> = block(32768).collect();
+    let mut sensed: Vec<Key> = block(32776).collect();
+    let (low, high): (Vec<Key>, Vec<Key>) = block(32784).partition(|k| k.0[2] < 32772);
+    structure.extend(low);
+    sensed.extend(high);
+    let mut rng = Lcg(11);
+    structure.extend(random_keys(&mut rng, 300, 32800, 30));
+    sensed.extend(random_keys(&mut rng, 300, 32800, 30));
+    map.insert_hits(structure.iter().copied(), true);
+    map.insert_hits(sensed.iter().copied(), false);
+    let marked: std::collections::HashSet<Key> = structure.into_iter().collect();
+    let mut leaves = Vec::new();
+    map.for_each_occupied(None, |v| leaves.push(v));
+    let mut both = 0;
+    for v in &leaves {
+        let side = 1u32 << (TREE_DEPTH - v.depth);
+        let cells: Vec<Key> = (0..side.pow(3))
+            .map(|i| {
+                let at = |axis: usize, k: u32| v.min_key.0[axis] + k as u16;
+                Key([
+                    at(0, i % side),
+                    at(1, i / side % side),
+                    at(2, i / side / side),
+                ])
+            })
+            .collect();
+        let expected = odt::map::VoxelSources {
+            structure: cells.iter().any(|k| marked.contains(k)),
+            sensed: cells.iter().any(|k| !marked.contains(k)),
+        };
+        assert_eq!(map.voxel_sources(v), expected, "{v:?}");
+        both += usize::from(expected.structure && expected.sensed);
+    }
+    assert!(leaves.iter().filter(|v| v.depth == TREE_DEPTH - 3).count() >= 3);
+    assert!(both >= 1, "the half-and-half block is one leaf of both");
+    assert!(map.has_structure() && map.has_sensed());
+}

@@ -15,7 +15,7 @@ mod search;
 
 use nalgebra::{Isometry3, Point3};
 
-use crate::map::{Aabb, OccupancyMap, Voxel};
+use crate::map::{Aabb, OccupancyMap, Voxel, VoxelSources};
 use crate::robot::{Cylinder, Placement};
 
 use narrow::NarrowCylinder;
@@ -195,30 +195,28 @@ impl DistanceReport {
 /// The distances to each class of obstacle, for the speed and separation monitoring.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClassReports {
-    /// To the static voxels: CAD models and the map file (configured structure).
-    pub structure: DistanceReport,
-    /// To the sensed voxels: what depth clouds put in.
-    pub sensed: DistanceReport,
+    /// To the static voxels: CAD models and the map file (configured structure); none when the
+    /// map has no static cell.
+    pub structure: Option<DistanceReport>,
+    /// To the sensed voxels: what depth clouds put in; none when the map has no sensed cell.
+    pub sensed: Option<DistanceReport>,
 }
 
-impl ClassReports {
-    /// Per cylinder the nearer of the two classes: the report a query over all voxels gives.
-    pub fn nearest(&self) -> DistanceReport {
-        DistanceReport {
-            cylinders: self
-                .structure
-                .cylinders
-                .iter()
-                .zip(&self.sensed.cylinders)
-                .map(|(a, b)| match (a.status, b.status) {
-                    (Status::Ok, Status::Ok) if b.distance < a.distance => *b,
-                    (Status::Ok, _) => *a,
-                    (_, Status::Ok) => *b,
-                    _ => *a,
-                })
-                .collect(),
-            voxels_in_region: self.structure.voxels_in_region + self.sensed.voxels_in_region,
-        }
+/// Per cylinder the nearer of two reports' results.
+fn nearer(a: &DistanceReport, b: &DistanceReport) -> DistanceReport {
+    DistanceReport {
+        cylinders: a
+            .cylinders
+            .iter()
+            .zip(&b.cylinders)
+            .map(|(a, b)| match (a.status, b.status) {
+                (Status::Ok, Status::Ok) if b.distance < a.distance => *b,
+                (Status::Ok, _) => *a,
+                (_, Status::Ok) => *b,
+                _ => *a,
+            })
+            .collect(),
+        voxels_in_region: a.voxels_in_region + b.voxels_in_region,
     }
 }
 
@@ -237,42 +235,37 @@ impl DistanceQuery {
     }
 
     /// The distances of every cylinder to the nearest static voxel (configured structure) and,
-    /// apart, to the nearest sensed one; a pruned voxel holding both counts as both. A class the
-    /// map has none of is OUT_OF_RANGE without a search.
+    /// apart, to the nearest sensed one (a pruned voxel holding both counts as both), and the
+    /// nearer of each pair: what [`Self::run`] gives.
     pub fn run_by_class(
         &self,
         map: &OccupancyMap,
         cylinders: &[Option<PlacedCylinder>],
-    ) -> ClassReports {
+    ) -> (DistanceReport, ClassReports) {
         let prepared = Self::prepare(cylinders);
-        let none = || DistanceReport {
-            cylinders: cylinders
-                .iter()
-                .map(|c| match c {
-                    None => CylinderDistance::without(Status::NoPose),
-                    Some(_) => CylinderDistance::without(Status::OutOfRange),
-                })
-                .collect(),
-            voxels_in_region: 0,
-        };
         // One class alone needs no voxel classified.
-        let structure = if !map.has_structure() {
-            none()
-        } else if map.has_sensed() {
-            self.run_on(map, cylinders, &prepared, |v| {
-                map.voxel_sources(v).structure
+        let mixed = map.has_structure() && map.has_sensed();
+        let class = |present: bool, of_class: fn(VoxelSources) -> bool| {
+            present.then(|| {
+                if mixed {
+                    self.run_on(map, cylinders, &prepared, |v| {
+                        of_class(map.voxel_sources(v))
+                    })
+                } else {
+                    self.run_on(map, cylinders, &prepared, |_| true)
+                }
             })
-        } else {
-            self.run_on(map, cylinders, &prepared, |_| true)
         };
-        let sensed = if !map.has_sensed() {
-            none()
-        } else if map.has_structure() {
-            self.run_on(map, cylinders, &prepared, |v| map.voxel_sources(v).sensed)
-        } else {
-            self.run_on(map, cylinders, &prepared, |_| true)
+        let classes = ClassReports {
+            structure: class(map.has_structure(), |s| s.structure),
+            sensed: class(map.has_sensed(), |s| s.sensed),
         };
-        ClassReports { structure, sensed }
+        let nearest = match (&classes.structure, &classes.sensed) {
+            (Some(a), Some(b)) => nearer(a, b),
+            (Some(one), None) | (None, Some(one)) => one.clone(),
+            (None, None) => self.run_on(map, cylinders, &prepared, |_| true),
+        };
+        (nearest, classes)
     }
 
     fn prepare(cylinders: &[Option<PlacedCylinder>]) -> Vec<Option<NarrowCylinder>> {

@@ -201,12 +201,8 @@ impl OccupancyMap {
             ));
         }
         let surface = sampled.unwrap_or(shell);
-        let mut counts = super::cells::HitCounts::default();
-        for key in surface.into_iter().chain(inside) {
-            counts.add(key);
-        }
-        self.apply_hit_counts(
-            counts,
+        self.insert_hits_from(
+            surface.into_iter().chain(inside),
             super::Source::Structure {
                 protected: mark_static,
             },

@@ -162,36 +162,22 @@ impl<const N: usize> BrickMap<N> {
         if self.is_empty() {
             return (0, cells);
         }
-        let mut set = 0u64;
-        if side >= 8 {
+        let set = if side >= 8 {
             // Whole bricks: one lookup each.
-            let bricks = side / 8;
-            for z in 0..bricks {
-                for y in 0..bricks {
-                    for x in 0..bricks {
-                        let at = |axis: usize, step: u32| {
-                            (u32::from(min.0[axis]) + step * 8).min(u32::from(u16::MAX)) as u16
-                        };
-                        let first = Key([at(0, x), at(1, y), at(2, z)]).packed();
-                        if let Some(masks) = self.masks(brick_id(first)) {
-                            set += masks[layer]
-                                .iter()
-                                .map(|w| u64::from(w.count_ones()))
-                                .sum::<u64>();
-                        }
-                    }
-                }
-            }
+            Key::cube(min, side, 8)
+                .filter_map(|first| self.masks(brick_id(first.packed())))
+                .map(|masks| {
+                    masks[layer]
+                        .iter()
+                        .map(|w| u64::from(w.count_ones()))
+                        .sum::<u64>()
+                })
+                .sum()
         } else {
-            for z in 0..side {
-                for y in 0..side {
-                    for x in 0..side {
-                        let at = |axis: usize, step: u32| (u32::from(min.0[axis]) + step) as u16;
-                        set += u64::from(self.contains(layer, Key([at(0, x), at(1, y), at(2, z)])));
-                    }
-                }
-            }
-        }
+            Key::cube(min, side, 1)
+                .filter(|&key| self.contains(layer, key))
+                .count() as u64
+        };
         (set, cells)
     }
 

@@ -21,6 +21,17 @@ impl Key {
     }
 
     /// The three keys in one word, x in the low 16 bits: a step along an axis is one addition.
+    /// The keys of the aligned cube of `side` cells per axis from `min`, every `step` cells
+    /// (row by row, x fastest).
+    pub(crate) fn cube(min: Key, side: u32, step: u32) -> impl Iterator<Item = Key> {
+        let count = side.div_ceil(step);
+        let at = move |axis: usize, k: u32| (u32::from(min.0[axis]) + k * step) as u16;
+        (0..count).flat_map(move |z| {
+            (0..count)
+                .flat_map(move |y| (0..count).map(move |x| Key([at(0, x), at(1, y), at(2, z)])))
+        })
+    }
+
     pub(crate) fn packed(self) -> u64 {
         u64::from(self.0[0]) | u64::from(self.0[1]) << 16 | u64::from(self.0[2]) << 32
     }

@@ -366,11 +366,16 @@ impl OccupancyMap {
 
     /// One hit per key (a key given n times gets n hits), as `insert_point_hits`.
     pub fn insert_hits(&mut self, keys: impl IntoIterator<Item = Key>, mark_static: bool) {
+        self.insert_hits_from(keys, Source::hits(mark_static));
+    }
+
+    /// One hit per key, the cells marked as coming from `source`.
+    fn insert_hits_from(&mut self, keys: impl IntoIterator<Item = Key>, source: Source) {
         let mut counts = HitCounts::default();
         for key in keys {
             counts.add(key);
         }
-        self.apply_hit_counts(counts, Source::hits(mark_static));
+        self.apply_hit_counts(counts, source);
     }
 
     /// Applies counted hits (exact up to 2^32 - 1 hits on one cell, beyond any sample count a
@@ -427,17 +432,7 @@ impl OccupancyMap {
     fn mark_occupied_as_structure(&mut self) {
         let mut cells = Vec::new();
         self.for_each_occupied(None, |v| {
-            let side = 1u32 << (TREE_DEPTH - v.depth);
-            for z in 0..side {
-                for y in 0..side {
-                    for x in 0..side {
-                        let at = |axis: usize, offset: u32| {
-                            (u32::from(v.min_key.0[axis]) + offset) as u16
-                        };
-                        cells.push(Key([at(0, x), at(1, y), at(2, z)]));
-                    }
-                }
-            }
+            cells.extend(Key::cube(v.min_key, 1 << (TREE_DEPTH - v.depth), 1));
         });
         for key in cells {
             self.static_cells.insert(STRUCTURE, key);

@@ -491,8 +491,8 @@ impl Tracker {
         let (report, classes) = if !self.map.known {
             (DistanceReport::no_map(&cylinders), None)
         } else if by_class {
-            let classes = self.query.run_by_class(&self.map.map, &cylinders);
-            (classes.nearest(), Some(classes))
+            let (nearest, classes) = self.query.run_by_class(&self.map.map, &cylinders);
+            (nearest, Some(classes))
         } else {
             (self.query.run(&self.map.map, &cylinders), None)
         };
@@ -534,17 +534,13 @@ impl Tracker {
                 let observations = match &distances.classes {
                     // A class the map has no cell of is nowhere: nothing to observe.
                     Some(classes) if ssm && placed => [
-                        (
-                            Obstacle::Static,
-                            &classes.structure,
-                            self.map.map.has_structure(),
-                        ),
-                        (Obstacle::Sensed, &classes.sensed, self.map.map.has_sensed()),
+                        (Obstacle::Static, &classes.structure),
+                        (Obstacle::Sensed, &classes.sensed),
                     ]
                     .into_iter()
-                    .filter(|(_, _, present)| *present)
-                    .map(|(obstacle, report, _)| {
-                        self.observation(c, obstacle, &report.cylinders[c])
+                    .filter_map(|(obstacle, report)| {
+                        let report = report.as_ref()?;
+                        Some(self.observation(c, obstacle, &report.cylinders[c]))
                     })
                     .collect(),
                     // Constant thresholds need no speed.
