@@ -83,8 +83,7 @@ impl Outputs for Discard {
 /// A tracker of `robot` on a copy of the small map with the fixtures' safety policy (speed and
 /// separation monitoring), as the node's start-up makes one.
 fn tracker(f: &Fixtures, robot: RobotModel) -> Tracker {
-    let cylinders: Vec<&str> = robot.cylinders().iter().map(|c| c.name.as_str()).collect();
-    let policy = f.config.safety_policy(&cylinders);
+    let policy = f.config.safety_policy(&robot);
     let mut tracker = Tracker::new(
         robot,
         f.map.clone(),

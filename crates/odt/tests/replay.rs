@@ -249,7 +249,7 @@ fn the_verdicts_become_spans_and_the_worst_margin_is_that_of_the_worst_verdict()
             cylinder: Some(1),
             distance,
             threshold,
-            ..Verdict::unknown(0, String::new())
+            ..Verdict::unknown(0)
         });
         report.add(&s);
     }

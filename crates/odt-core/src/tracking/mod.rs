@@ -27,7 +27,7 @@ pub use clouds::{
 };
 pub use joints::{name_list, Accepted, JointHistory, JointInput, Rejection};
 pub use safety::{
-    stale_map, LastVerdict, Level, Observation, Obstacle, SafetyMonitor, SafetyPolicy, SafetyState,
+    outranks, LastVerdict, Level, Observation, Obstacle, SafetyMonitor, SafetyPolicy, SafetyState,
     Separation, Situation, Ssm, Thresholds, Verdict,
 };
 pub use timed::{Missing, TimedSamples};

@@ -323,8 +323,8 @@ pub struct Verdict {
 }
 
 impl Verdict {
-    /// UNKNOWN for `reason`, decided by no cylinder.
-    pub fn unknown(stamp_ns: i64, reason: String) -> Self {
+    /// UNKNOWN, decided by no cylinder, with no reason yet (see [`Self::add_unknown`]).
+    pub fn unknown(stamp_ns: i64) -> Self {
         Self {
             state: SafetyState::Unknown,
             stamp_ns,
@@ -334,7 +334,7 @@ impl Verdict {
             threshold: f64::NAN,
             joint_state_age: f64::NAN,
             map_age: f64::NAN,
-            reasons: vec![reason],
+            reasons: Vec::new(),
         }
     }
 
@@ -476,23 +476,22 @@ impl SafetyMonitor {
                         )
                     });
                 }
-                let rank = (state, above(class));
-                if decider.is_none_or(|d| outranks(rank, d)) {
-                    decider = Some(rank);
-                    verdict.cylinder = Some(index);
-                    verdict.obstacle = Some(class.obstacle);
-                    verdict.distance = class.distance;
-                    verdict.threshold = threshold;
-                }
-            } else if state == SafetyState::Unknown {
-                let rank = (state, f64::NEG_INFINITY);
-                if decider.is_none_or(|d| outranks(rank, d)) {
-                    decider = Some(rank);
-                    verdict.cylinder = Some(index);
-                    verdict.obstacle = None;
-                    verdict.distance = f64::NAN;
-                    verdict.threshold = f64::NAN;
-                }
+            }
+            // An UNKNOWN cylinder decides with no class (and before any other UNKNOWN one).
+            let decided = deciding
+                .filter(|_| state != SafetyState::Unknown)
+                .map(|class| (class, class.thresholds.distance(level)));
+            let rank = (
+                state,
+                decided.map_or(f64::NEG_INFINITY, |(c, t)| c.distance - t),
+            );
+            let decides = decided.is_some() || state == SafetyState::Unknown;
+            if decides && decider.is_none_or(|d| outranks(rank, d)) {
+                decider = Some(rank);
+                verdict.cylinder = Some(index);
+                verdict.obstacle = decided.map(|(c, _)| c.obstacle);
+                verdict.distance = decided.map_or(f64::NAN, |(c, _)| c.distance);
+                verdict.threshold = decided.map_or(f64::NAN, |(_, t)| t);
             }
             verdict.state = verdict.state.worst(state);
         }
@@ -601,8 +600,10 @@ impl SafetyMonitor {
     }
 }
 
-/// Whether a cylinder's (state, distance above its threshold) decides over another's.
-fn outranks(a: (SafetyState, f64), b: (SafetyState, f64)) -> bool {
+/// Whether a (state, distance above its threshold) is worse than another: the state by
+/// precedence, then the lesser margin. How a cylinder decides a verdict, and how a replay finds
+/// its worst margin.
+pub fn outranks(a: (SafetyState, f64), b: (SafetyState, f64)) -> bool {
     a.0.precedence() > b.0.precedence() || (a.0 == b.0 && a.1 < b.1)
 }
 
@@ -636,10 +637,13 @@ impl Unverified {
     }
 }
 
+/// How the cause begins when the map is older than allowed (the timer adds it only once).
+const STALE_MAP: &str = "the map is";
+
 /// The cause when the map is older than allowed.
-pub fn stale_map(age: f64, max: f64) -> String {
+fn stale_map(age: f64, max: f64) -> String {
     format!(
-        "the map is {age:.3} s old, more than safety.max_map_age {max} s: sensed obstacles are \
+        "{STALE_MAP} {age:.3} s old, more than safety.max_map_age {max} s: sensed obstacles are \
         not current"
     )
 }
@@ -668,8 +672,7 @@ impl SafetyPolicy {
         let mut verdict = last
             .verdict
             .clone()
-            .unwrap_or_else(|| Verdict::unknown(now.stamp_ns, String::new()));
-        verdict.reasons.retain(|r| !r.is_empty());
+            .unwrap_or_else(|| Verdict::unknown(now.stamp_ns));
         verdict.stamp_ns = now.stamp_ns;
         verdict.joint_state_age = last.joint_state_stamp_ns.map_or(f64::NAN, |s| {
             (now.stamp_ns.saturating_sub(s) as f64 * 1e-9).max(0.0)
@@ -699,7 +702,7 @@ impl SafetyPolicy {
         let age = now.seconds_since(last.map_updated_ns);
         verdict.map_age = age;
         if let Some(max) = self.max_map_age {
-            if age > max && !verdict.reasons.iter().any(|r| r.starts_with("the map is")) {
+            if age > max && !verdict.reasons.iter().any(|r| r.starts_with(STALE_MAP)) {
                 verdict.add_unknown(stale_map(age, max));
             }
         }
@@ -962,7 +965,7 @@ mod tests {
         let ok = Verdict {
             state: SafetyState::Ok,
             reasons: Vec::new(),
-            ..Verdict::unknown(0, String::new())
+            ..Verdict::unknown(0)
         };
         let mut last = LastVerdict {
             verdict: Some(ok),

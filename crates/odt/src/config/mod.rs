@@ -216,23 +216,20 @@ impl Config {
         let timeout = self.node.joint_state_timeout;
         let (mut tracker, warnings) =
             Tracker::load(&self.robot, &self.map, self.distance, timeout, now)?;
-        let policy = self.safety_policy(
-            &tracker
-                .robot()
-                .cylinders()
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect::<Vec<_>>(),
-        );
+        let policy = self.safety_policy(tracker.robot());
         tracker.set_safety(policy);
         Ok((tracker, warnings))
     }
 
-    /// The safety policy for the cylinders called `cylinders`, in description order.
-    pub fn safety_policy(&self, cylinders: &[&str]) -> SafetyPolicy {
+    /// The safety policy for the cylinders of `robot`.
+    pub fn safety_policy(&self, robot: &RobotModel) -> SafetyPolicy {
         let safety = &self.safety;
         SafetyPolicy {
-            thresholds: cylinders.iter().map(|c| safety.thresholds(c)).collect(),
+            thresholds: robot
+                .cylinders()
+                .iter()
+                .map(|c| safety.thresholds(&c.name))
+                .collect(),
             ssm: safety.ssm.clone(),
             hysteresis: safety.hysteresis,
             hold_time: safety.hold_time,

@@ -9,7 +9,7 @@ use nalgebra::Point3;
 
 use crate::distance::{ClosestPair, CylinderDistance, Status};
 use crate::robot::RobotModel;
-use crate::tracking::{SafetyState, Verdict};
+use crate::tracking::{outranks, SafetyState, Verdict};
 
 use super::Sample;
 
@@ -194,12 +194,10 @@ impl Report {
             .map(|c| c.name.clone());
         if let Some(cylinder) = name.filter(|_| margin.is_finite()) {
             // The worst state first (a stop over a warning), then the least margin in it.
-            let rank =
-                |state: SafetyState, margin: f64| (std::cmp::Reverse(state.precedence()), margin);
-            let worse = self.worst.as_ref().is_none_or(|w| {
-                rank(verdict.state, margin).partial_cmp(&rank(w.verdict.state, w.margin))
-                    == Some(std::cmp::Ordering::Less)
-            });
+            let worse = self
+                .worst
+                .as_ref()
+                .is_none_or(|w| outranks((verdict.state, margin), (w.verdict.state, w.margin)));
             if worse {
                 self.worst = Some(WorstMargin {
                     time_ns,
