@@ -167,7 +167,8 @@ def percentile(values, p):
 
 
 class Answers(Listener):
-    """Takes every answer as it arrives and notes when."""
+    """Takes every answer (a DistanceArray, or a SafetyState) as it arrives and notes when, and the node's
+    own latency where the message carries one."""
 
     def __init__(self):
         super().__init__()
@@ -183,32 +184,17 @@ class Answers(Listener):
             key = (sample.header.stamp.sec, sample.header.stamp.nanosec)
             with self.lock:
                 # The answer to a joint state is the first with its stamp; a new map later publishes the
-                # distances again under the same stamp (map_revision tells them apart).
+                # distances again under the same stamp (map_revision tells them apart). The safety timer's
+                # verdicts carry the node's clock: they match no joint state.
                 if key not in self.arrived:
                     self.arrived[key] = now
-                    self.latency[key] = sample.latency
-
-
-class Verdicts(Listener):
-    """Notes when the verdict of each joint state arrives (the timer's, stamped with the node's clock, match
-    none)."""
-
-    def __init__(self):
-        super().__init__()
-        self.arrived = {}
-        self.lock = threading.Lock()
-
-    def on_data_available(self, reader):
-        now = time.perf_counter()
-        for sample in reader.take(N=1000):
-            if not isinstance(sample, w.InvalidSample):
-                with self.lock:
-                    self.arrived.setdefault((sample.header.stamp.sec, sample.header.stamp.nanosec), now)
+                    if hasattr(sample, "latency"):
+                        self.latency[key] = sample.latency
 
 
 def drive(dds, prefix, names, steps, rate, seconds, answer_topic, verdicts=None):
     """Publishes joint states at `rate` for `seconds`; returns (sent {stamp: time}, Answers). With `verdicts`
-    (a Verdicts listener), the node's `safety` topic is read too, as a safety controller would."""
+    (an Answers listener), the node's `safety` topic is read too, as a safety controller would."""
     answers = Answers()
     writer = w.writer(dds, w.topic_name(f"{prefix}joint_states"), w.JointState)
     reader = w.reader(dds, w.topic_name(answer_topic), w.DistanceArray, depth=1000, listener=answers)
@@ -393,7 +379,7 @@ def main():
             print(cloud_table(results))
             return
         for rate in [float(r) for r in args.rates.split(",")]:
-            verdicts = Verdicts() if args.verdicts else None
+            verdicts = Answers() if args.verdicts else None
             odt_sent, odt_answers = drive(dds, "/", names, steps, rate, args.seconds, "/distances", verdicts)
             total_sent += len(odt_sent)
             # The node's own account of what it did not answer (its counters are cumulative).

@@ -19,6 +19,17 @@ SHIPPED_JOINTS = [f"joint_{i}" for i in range(1, 7)]
 TIMEOUT = 30.0  # s; only for giving up, never an assertion about speed
 
 
+def shipped_thresholds():
+    """The shipped params file's constant safety thresholds, read here with ruamel.yaml (rosbags' YAML):
+    (warning, stop) for every cylinder, and {name: (warning, stop)} for those with their own."""
+    from ruamel.yaml import YAML
+    safety = YAML(typ="safe").load(SHIPPED_PARAMS.read_text())["/**"]["ros__parameters"]["safety"]
+    default = (safety["warning_distance"], safety["stop_distance"])
+    own = {name: (safety["cylinders"][name]["warning_distance"], safety["cylinders"][name]["stop_distance"])
+           for name in safety["cylinders"]["names"]}
+    return default, own
+
+
 class LoggedProcess:
     """A child process (any command line) with its output kept in a log file, run without the caller's
     ROS_* variables (plus those of `env`)."""

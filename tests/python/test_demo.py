@@ -13,12 +13,12 @@ import time
 
 import numpy as np
 import pytest
-from ruamel.yaml import YAML
 
 import ros_wire as w
 from distance_checks import SHIPPED_MARGIN, DistanceCheck, check_distances
 from distance_reference import occupied_voxels_from_bt
-from node_harness import REPO, SHIPPED_JOINTS, SHIPPED_PARAMS, TIMEOUT, LoggedProcess, save_map, wait_until
+from node_harness import (REPO, SHIPPED_JOINTS, SHIPPED_PARAMS, TIMEOUT, LoggedProcess, save_map,
+                          shipped_thresholds, wait_until)
 
 SHIPPED_TRAJECTORY = REPO / "config" / "trajectories" / "demo.csv"
 LINE = re.compile(r"^stamp=(\d+)\.(\d{9}) t=(\S+) revision=(\d+) closest=(\S+) min_distance=(\S+) verdict=(\S+) "
@@ -32,15 +32,6 @@ def shipped_trajectory():
     header = rows[0].split(",")
     data = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])
     return {name: data[:, i] for i, name in enumerate(header)}
-
-
-def shipped_thresholds():
-    """name -> (warning, stop) from the shipped params file, read here with ruamel.yaml (rosbags' YAML)."""
-    safety = YAML(typ="safe").load(SHIPPED_PARAMS.read_text())["/**"]["ros__parameters"]["safety"]
-    default = (safety["warning_distance"], safety["stop_distance"])
-    own = {name: (safety["cylinders"][name]["warning_distance"], safety["cylinders"][name]["stop_distance"])
-           for name in safety["cylinders"]["names"]}
-    return default, own
 
 
 def parse_lines(text):

@@ -16,7 +16,6 @@ import numpy as np
 import octomap
 import pytest
 import yourdfpy
-from ruamel.yaml import YAML
 from rclpy.node import NodeNameNonExistentError
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
@@ -33,7 +32,7 @@ from distance_checks import SHIPPED_MARGIN, WORLD_FRAME, DistanceCheck, check_di
 from distance_reference import cylinder_world_poses, occupied_voxels_from_bt, occupied_voxels_from_tree
 from geometry import read_description
 from node_harness import (REPO, SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, TIMEOUT,
-                          LoggedProcess, OdtNode)
+                          LoggedProcess, OdtNode, shipped_thresholds)
 from octomap_reference import read_scan
 from rclpy_harness import (AGAIN_AFTER, TF_STATIC_QOS, Arm, Ros, depth_cloud, joined,
                            static_transform)
@@ -545,16 +544,15 @@ def guards_beside(script, ros, nodes, tmp_path):
 
 def shipped_state(message):
     """The verdict the shipped constant thresholds give `message`'s distances (no hysteresis: a state entered)."""
-    safety = YAML(typ="safe").load(SHIPPED_PARAMS.read_text())["/**"]["ros__parameters"]["safety"]
-    own = {name: safety["cylinders"][name] for name in safety["cylinders"]["names"]}
+    default, own = shipped_thresholds()
     states = []
     for c in message.cylinders:
         if c.status in (CylinderDistance.NO_POSE, CylinderDistance.NO_MAP):
             states.append(SafetyState.UNKNOWN)
             continue
-        limits = own.get(c.cylinder, safety)
-        states.append(SafetyState.PROTECTIVE_STOP if c.distance <= limits["stop_distance"] else
-                      SafetyState.WARNING if c.distance <= limits["warning_distance"] else SafetyState.OK)
+        warning, stop = own.get(c.cylinder, default)
+        states.append(SafetyState.PROTECTIVE_STOP if c.distance <= stop else
+                      SafetyState.WARNING if c.distance <= warning else SafetyState.OK)
     order = [SafetyState.OK, SafetyState.WARNING, SafetyState.UNKNOWN, SafetyState.PROTECTIVE_STOP]
     return max(states, key=order.index)
 

@@ -118,41 +118,44 @@ class Cell:
             self.take()
             time.sleep(0.005)
 
-    def ask_names(self, names, positions):
-        """A joint state of only `names`; returns as `ask` (without a velocity)."""
+    def send_until_answered(self, names, positions, velocity=(), sent=None):
+        """Sends a joint state stamped now, again until one is answered (the node's writer may match this
+        client after its first ones); `sent(stamp_ns)` is told of each one sent. Returns (its distances, its
+        verdict, the wall time the verdict was taken at, the stamp in ns)."""
         for _ in range(10):
             stamp = now_stamp()
-            self.client.send(names, positions, stamp=stamp)
-            try:
-                distances = self.client.answer(stamp, timeout=2.0 if not self.client._answered else TIMEOUT)
-                self.client._answered = True
-            except TimeoutError:
-                continue
-            return distances, self.answered(stamp)[1], None, cr.stamp_ns(stamp), None
-        raise AssertionError(f"no answer to 10 joint states\n{self.node.output()}")
-
-    def ask(self, positions, velocity=()):
-        """Sends a joint state stamped now; returns (its distances, its verdict, the wall time the verdict was
-        taken at, the stamp in ns, the joint velocity the node has: the one sent, or else the difference of
-        the positions over the stamps since the joint state before)."""
-        positions = np.asarray(positions, dtype=float)
-        for _ in range(10):
-            stamp = now_stamp()
-            self.client.send(SHIPPED_JOINTS, [float(p) for p in positions], stamp=stamp,
+            self.client.send(names, [float(p) for p in positions], stamp=stamp,
                              velocity=[float(v) for v in velocity])
-            stamp_ns = cr.stamp_ns(stamp)
-            rate = np.asarray(velocity, dtype=float) if len(velocity) else None
-            if rate is None and self.last_sent is not None:
-                rate = (positions - self.last_sent[0]) / ((stamp_ns - self.last_sent[1]) * 1e-9)
-            self.last_sent = (positions, stamp_ns)
+            if sent is not None:
+                sent(cr.stamp_ns(stamp))
             try:
                 distances = self.client.answer(stamp, timeout=2.0 if not self.client._answered else TIMEOUT)
                 self.client._answered = True
             except TimeoutError:
                 continue
             taken, verdict = self.answered(stamp)
-            return distances, verdict, taken, stamp_ns, rate
+            return distances, verdict, taken, cr.stamp_ns(stamp)
         raise AssertionError(f"no answer to 10 joint states\n{self.node.output()}")
+
+    def ask_names(self, names, positions):
+        """A joint state of only `names`; returns as `ask` (without a velocity)."""
+        return (*self.send_until_answered(names, positions), None)
+
+    def ask(self, positions, velocity=()):
+        """Sends a joint state stamped now; returns (its distances, its verdict, the wall time the verdict was
+        taken at, the stamp in ns, the joint velocity the node has: the one sent, or else the difference of
+        the positions over the stamps since the joint state before)."""
+        positions = np.asarray(positions, dtype=float)
+        rates = []
+
+        def sent(stamp_ns):
+            rate = np.asarray(velocity, dtype=float) if len(velocity) else None
+            if rate is None and self.last_sent is not None:
+                rate = (positions - self.last_sent[0]) / ((stamp_ns - self.last_sent[1]) * 1e-9)
+            self.last_sent = (positions, stamp_ns)
+            rates.append(rate)
+
+        return (*self.send_until_answered(SHIPPED_JOINTS, positions, velocity, sent), rates[-1])
 
 
 @pytest.fixture
