@@ -55,6 +55,33 @@ def test_max_range_and_an_offset_origin_equal_octomap(odt_bin, pcl_scan, tmp_pat
     assert same_bytes(tmp_path / "odt.ot", tmp_path / "ref.ot")
 
 
+def test_rays_far_beyond_the_scan_and_outside_the_tree_equal_octomap(odt_bin, pcl_scan, tmp_path):
+    # Far points make the rays' box too large for a dense grid of cells (the hashed cells take
+    # them all); points beyond the tree's extent cast nothing, in OctoMap as here. Twice, so
+    # that the second cloud updates the cells of the first.
+    points = read_scan(pcl_scan)
+    finite = points[np.isfinite(points).all(axis=1)]
+    random = np.random.default_rng(19)
+    directions = random.normal(size=(300, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    far = directions[:200] * random.uniform(40.0, 80.0, size=(200, 1))
+    # 400 m along some axis: the tree reaches 327.68 m at 0.01 m.
+    outside = directions[200:] / np.abs(directions[200:]).max(axis=1, keepdims=True) * 400.0
+    cloud = np.concatenate([finite, far, outside]).astype(np.float32)
+    write_ascii_pcd(tmp_path / "cloud.pcd", cloud)
+    tree = octomap.OcTree(0.01)
+    for _ in range(2):
+        tree.insertPointCloud(cloud.astype(np.float64), np.zeros(3), maxrange=-1.0, lazy_eval=False,
+                              discretize=False)
+    tree.write(str(tmp_path / "ref.ot").encode())
+    result = run_odt(odt_bin, "map", "insert", "--resolution", 0.01, "--pcd", tmp_path / "cloud.pcd",
+                     "--out", tmp_path / "once.ot")
+    assert "100 outside the map" in result.stderr, result.stderr
+    run_odt(odt_bin, "map", "insert", "--map", tmp_path / "once.ot", "--pcd", tmp_path / "cloud.pcd",
+            "--out", tmp_path / "odt.ot")
+    assert same_bytes(tmp_path / "odt.ot", tmp_path / "ref.ot")
+
+
 def test_a_bt_map_from_octomap_is_read_and_updated_as_octomap_does(odt_bin, pcl_scan, tmp_path):
     points = read_scan(pcl_scan)
     first = octomap_insert(0.02, points[: len(points) // 2], (0.0, 0.0, 0.0))

@@ -49,16 +49,43 @@ fn brick_morton(id: u64) -> u64 {
     (axis(0) | axis(16) << 1 | axis(32) << 2) << 9
 }
 
-/// A mask's cells re-laid in Morton order.
+/// The bits of a nibble (cells x = 0..4 of a row, or x = 4..8) at their places in a Morton
+/// word: x's bits 0 and 1 go to bits 0 and 3 of the cell's place.
+const MORTON_OF_NIBBLE: [u64; 16] = {
+    let mut table = [0u64; 16];
+    let mut n = 0;
+    while n < 16 {
+        let mut x = 0;
+        while x < 4 {
+            if n >> x & 1 == 1 {
+                table[n] |= 1 << ((x & 1) | (x >> 1) << 3);
+            }
+            x += 1;
+        }
+        n += 1;
+    }
+    table
+};
+
+/// A mask's cells re-laid in Morton order, a row of 8 cells along x at a time: a row's cells go
+/// to two words (by x's bit 2), at places its y and z fix.
 fn to_morton_order(mask: &BrickMask) -> BrickMask {
     let mut out = [0u64; 8];
-    for (word, &bits) in mask.iter().enumerate() {
-        let mut bits = bits;
-        while bits != 0 {
-            let local = word * 64 + bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            let m = usize::from(MORTON_OF_LOCAL[local]);
-            out[m >> 6] |= 1 << (m & 63);
+    for (z, &plane) in mask.iter().enumerate() {
+        if plane == 0 {
+            continue;
+        }
+        for y in 0..8 {
+            let row = (plane >> (8 * y)) as usize & 0xff;
+            if row == 0 {
+                continue;
+            }
+            // Bits 1, 4 (y's bits 0, 1) and 2, 5 (z's) of the place; y's and z's bit 2 pick the
+            // word, with x's bit 2.
+            let place = (y & 1) << 1 | (y & 2) << 3 | (z & 1) << 2 | (z & 2) << 4;
+            let word = (y & 4) >> 1 | (z & 4);
+            out[word] |= MORTON_OF_NIBBLE[row & 15] << place;
+            out[word | 1] |= MORTON_OF_NIBBLE[row >> 4] << place;
         }
     }
     out
@@ -242,17 +269,20 @@ impl<const N: usize> BrickMap<N> {
     /// The bricks with any cell set, in Morton order: (the brick's code, i.e. its cells' Morton
     /// codes without the lowest 9 bits; its layers with the cells in Morton order).
     pub fn sorted_bricks(&self) -> Vec<(u64, [BrickMask; N])> {
-        let mut sorted: Vec<(u64, [BrickMask; N])> = self
+        // Sorted by code and place, then copied once: the masks are too large to move around.
+        let mut order: Vec<(u64, usize)> = self
             .bricks()
-            .map(|(id, masks)| {
-                (
-                    brick_morton(id) >> 9,
-                    std::array::from_fn(|l| to_morton_order(&masks[l])),
-                )
-            })
+            .enumerate()
+            .map(|(place, (id, _))| (brick_morton(id) >> 9, place))
             .collect();
-        sorted.sort_unstable_by_key(|(code, _)| *code);
-        sorted
+        order.sort_unstable();
+        order
+            .into_iter()
+            .map(|(code, place)| {
+                let masks = &self.bricks[place].1;
+                (code, std::array::from_fn(|l| to_morton_order(&masks[l])))
+            })
+            .collect()
     }
 
     pub fn bytes_used(&self) -> usize {
@@ -353,6 +383,27 @@ impl HitCounts {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_morton_layout_moves_every_cell_to_its_morton_index() {
+        let mut random = crate::random::SplitMix64(0x6d6f);
+        for fill in [0.0, 0.02, 0.5, 0.97, 1.0] {
+            let mut mask = [0u64; 8];
+            for local in 0..512 {
+                if random.unit() < fill {
+                    mask[local / 64] |= 1 << (local % 64);
+                }
+            }
+            let mut expected = [0u64; 8];
+            for local in 0..512 {
+                if mask[local / 64] >> (local % 64) & 1 == 1 {
+                    let m = usize::from(MORTON_OF_LOCAL[local]);
+                    expected[m / 64] |= 1 << (m % 64);
+                }
+            }
+            assert_eq!(to_morton_order(&mask), expected, "fill {fill}");
+        }
+    }
 
     #[test]
     fn bricks_come_back_in_morton_order_with_their_layers() {

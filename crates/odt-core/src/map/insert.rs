@@ -8,7 +8,9 @@ use super::cells::BrickMap;
 use super::cores::{on_all_cores, threads_for};
 use super::key::Key;
 use super::octree::BrickUpdate;
-use super::ray::{norm, sub, truncate, walk_all, CellLabels, PackedKeys, RayStart, RayWalk};
+use super::ray::{
+    norm, sub, truncate, walk_all, CellLabels, CellMarks, PackedKeys, RayStart, RayWalk,
+};
 use super::{MapError, OccupancyMap};
 
 const FREE: usize = 0;
@@ -169,8 +171,12 @@ fn cast_rays(
             &mut elsewhere,
             &mut report.degenerate_rays,
         );
-        let mut escaped = false;
-        walk_all(walks, &mut |cell| escaped |= !cells.mark(FREE, cell));
+        let mut free = GridMarks {
+            words: &mut cells.layers[FREE],
+            escaped: false,
+        };
+        walk_all(walks, &mut free);
+        let mut escaped = free.escaped;
         if let Some(first) = origin_cell {
             escaped |= !cells.mark(FREE, first);
         }
@@ -194,7 +200,13 @@ fn cast_rays(
         &mut unlabelled,
         &mut report.degenerate_rays,
     );
-    walk_all(walks, &mut |cell| overflow.insert_packed(FREE, cell));
+    walk_all(
+        walks,
+        &mut HashedMarks {
+            cells: &mut overflow,
+            layer: FREE,
+        },
+    );
     if let Some(first) = origin_cell {
         overflow.insert_packed(FREE, first);
     }
@@ -296,10 +308,59 @@ impl CellLabels for GridFrame {
 }
 
 /// A dense bit grid over the box the rays can reach: marking a cell is one bit operation, where
-/// hashing bricks costs more than the walk itself.
+/// hashing bricks costs more than the walk itself. Cell `c` is bit `c % 64` of word `c / 64`, so
+/// that byte `c / 8` of the words (little-endian) holds the row of 8 cells from `c & !7`. Each
+/// layer has a spare word after its cells' for the walks' `no_cell`.
 struct RayGrid {
     frame: GridFrame,
-    layers: [Vec<u8>; 2],
+    /// Words of cells per layer, the spare one not counted.
+    words: usize,
+    layers: [Vec<u64>; 2],
+}
+
+/// The walks' cells into a layer of a dense grid.
+struct GridMarks<'a> {
+    /// The layer's words, the spare one included.
+    words: &'a mut [u64],
+    /// Whether a cell lay beyond the grid (its margin should prevent it).
+    escaped: bool,
+}
+
+impl CellMarks for GridMarks<'_> {
+    fn no_cell(&self) -> u64 {
+        64 * (self.words.len() as u64 - 1)
+    }
+
+    #[inline]
+    fn mark(&mut self, cells: &[u64]) {
+        // The words in a local: a store through them then cannot change where they are.
+        let words = &mut *self.words;
+        for &cell in cells {
+            match words.get_mut((cell >> 6) as usize) {
+                Some(word) => *word |= 1 << (cell & 63),
+                None => self.escaped = true,
+            }
+        }
+    }
+}
+
+/// The walks' cells, labelled by packed keys, into a layer of hashed bricks.
+struct HashedMarks<'a> {
+    cells: &'a mut BrickMap<2>,
+    layer: usize,
+}
+
+impl CellMarks for HashedMarks<'_> {
+    fn no_cell(&self) -> u64 {
+        // Packed keys use 48 bits.
+        u64::MAX
+    }
+
+    fn mark(&mut self, cells: &[u64]) {
+        for &cell in cells.iter().filter(|c| **c != u64::MAX) {
+            self.cells.insert_packed(self.layer, cell);
+        }
+    }
 }
 
 impl RayGrid {
@@ -312,10 +373,12 @@ impl RayGrid {
         let cells = dims.iter().product::<u64>();
         let sparse = cells > MIN_SPARSE_GRID_CELLS && cells / SPARSE_FILL > region.max_cells;
         (cells <= MAX_GRID_CELLS && !sparse).then(|| {
-            let bytes = (cells / 8) as usize;
+            // Rows of 8 cells along x: the cells are a whole number of words.
+            let words = cells.div_ceil(64) as usize;
             Self {
                 frame: GridFrame { lo, dims },
-                layers: [vec![0; bytes], vec![0; bytes]],
+                words,
+                layers: [vec![0; words + 1], vec![0; words + 1]],
             }
         })
     }
@@ -323,13 +386,11 @@ impl RayGrid {
     /// Marks a cell; false if it lies beyond the grid's storage.
     #[inline(always)]
     fn mark(&mut self, layer: usize, cell: u64) -> bool {
-        match self.layers[layer].get_mut((cell >> 3) as usize) {
-            Some(byte) => {
-                *byte |= 1 << (cell & 7);
-                true
-            }
-            None => false,
+        let word = (cell >> 6) as usize;
+        if word < self.words {
+            self.layers[layer][word] |= 1 << (cell & 63);
         }
+        word < self.words
     }
 
     fn mark_key(&mut self, layer: usize, key: Key) -> bool {
@@ -362,7 +423,9 @@ impl RayGrid {
                             let mut word = 0u64;
                             for y in 0..8 {
                                 let row = plane + (by * 8 + y) as usize;
-                                word |= u64::from(bits[row * bytes_per_row + bx]) << (8 * y);
+                                let byte = row * bytes_per_row + bx;
+                                let row_bits = (bits[byte / 8] >> (8 * (byte % 8))) as u8;
+                                word |= u64::from(row_bits) << (8 * y);
                             }
                             masks[layer][z as usize] = word;
                             any |= word != 0;

@@ -92,6 +92,19 @@ fn any_bit(mask: &[u64; 8], start: usize, len: usize) -> bool {
     }
 }
 
+/// Whether all the `len` bits from `start` are set (`len` is 8, 64 or 512, aligned).
+#[inline]
+fn all_bits(mask: &[u64; 8], start: usize, len: usize) -> bool {
+    match len {
+        512.. => mask.iter().all(|w| *w == u64::MAX),
+        64 => mask[start >> 6] == u64::MAX,
+        _ => {
+            let bits = (1u64 << len) - 1;
+            (mask[start >> 6] >> (start & 63)) & bits == bits
+        }
+    }
+}
+
 fn child_min_key(min: Key, child: usize, half: u32) -> Key {
     let offset = |bit: usize| (((child >> bit) & 1) as u32 * half) as u16;
     Key([
@@ -295,6 +308,24 @@ impl Octree {
                 return false;
             }
         }
+        if self.nodes[slot].children == LEAF && depth < BRICK_DEPTH {
+            // Every brick below present and each updated alike: a leaf still (see
+            // `uniform_update`).
+            let bricks_below = 1usize << (3 * (BRICK_DEPTH - depth));
+            let first = bricks
+                .first()
+                .and_then(|b| Self::uniform_update(model, b, 0, 512));
+            if let Some(delta) = first.filter(|_| bricks.len() == bricks_below) {
+                if bricks[1..]
+                    .iter()
+                    .all(|b| Self::uniform_update(model, b, 0, 512) == Some(delta))
+                {
+                    let node = &mut self.nodes[slot];
+                    node.log_odds = model.add(node.log_odds, delta);
+                    return true;
+                }
+            }
+        }
         if depth == BRICK_DEPTH {
             return match bricks.first() {
                 Some(brick) => self.update_cells(slot, depth, just_created, model, brick, 0),
@@ -341,6 +372,13 @@ impl Octree {
                 return false;
             }
         }
+        if self.nodes[slot].children == LEAF && depth < TREE_DEPTH {
+            if let Some(delta) = Self::uniform_update(model, brick, first, span) {
+                let node = &mut self.nodes[slot];
+                node.log_odds = model.add(node.log_odds, delta);
+                return true;
+            }
+        }
         if depth == TREE_DEPTH {
             let bit = |mask: &[u64; 8]| mask[first >> 6] >> (first & 63) & 1 == 1;
             let value = self.nodes[slot].log_odds;
@@ -375,6 +413,28 @@ impl Octree {
             self.settle(slot);
         }
         touched
+    }
+
+    /// The update every one of the `span` cells from bit `first` of `brick` takes, if they all
+    /// take the same single one: a leaf there (pruned, or just created at 0) then stays one leaf,
+    /// of the value each of its cells gets. OctoMap expands it, updates each cell alike and
+    /// prunes it again; the skip at the clamp is decided before (`any_effect`).
+    fn uniform_update(
+        model: &OccupancyModel,
+        brick: &BrickUpdate<'_>,
+        first: usize,
+        span: usize,
+    ) -> Option<f32> {
+        if brick.hit_counts.is_some() {
+            return None;
+        }
+        if all_bits(&brick.hit, first, span) {
+            Some(model.hit)
+        } else if all_bits(&brick.miss, first, span) {
+            Some(model.miss)
+        } else {
+            None
+        }
     }
 
     /// Prunes `slot` if its eight children are equal leaves; otherwise sets it to their maximum.
@@ -657,5 +717,99 @@ impl Octree {
             .filter(|c| c.children != ABSENT)
             .map(|c| c.log_odds)
             .fold(-f32::MAX, f32::max);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::occupancy::OccupancyParams;
+
+    /// Every leaf: its lowest cell, depth and value.
+    fn leaves(tree: &Octree) -> Vec<(Key, u8, u32)> {
+        let mut out = Vec::new();
+        tree.for_each_leaf(None, |leaf| {
+            out.push((leaf.min_key, leaf.depth, leaf.log_odds.to_bits()))
+        });
+        out
+    }
+
+    /// One batch of bricks, and the same cells one at a time: OctoMap's `updateNode` in turn.
+    fn batch_and_cell_by_cell(tree: &Octree, model: &OccupancyModel, bricks: &[BrickUpdate]) {
+        let mut batch = tree.clone();
+        batch.apply_bricks(model, bricks);
+        let mut one_by_one = tree.clone();
+        for brick in bricks {
+            for (mask, hit) in [(&brick.miss, false), (&brick.hit, true)] {
+                for cell in (0..512).filter(|c| mask[c / 64] >> (c % 64) & 1 == 1) {
+                    let mut single = [0u64; 8];
+                    single[cell / 64] = 1 << (cell % 64);
+                    let update = BrickUpdate {
+                        code: brick.code,
+                        miss: if hit { [0; 8] } else { single },
+                        hit: if hit { single } else { [0; 8] },
+                        hit_counts: None,
+                    };
+                    one_by_one.apply_bricks(model, &[update]);
+                }
+            }
+        }
+        assert_eq!(leaves(&batch), leaves(&one_by_one));
+        assert_eq!(batch.node_count(), one_by_one.node_count());
+    }
+
+    #[test]
+    fn whole_bricks_and_octants_updated_at_once_equal_cell_by_cell_updates() {
+        let model = OccupancyModel::new(OccupancyParams::default()).expect("OctoMap's defaults");
+        let mut random = crate::random::SplitMix64(0xb7c1);
+        // The eight bricks of a node all free, seven of another's (so that whole nodes above a
+        // brick fill up, or nearly), then bricks at consecutive codes and scattered ones: each
+        // all free, all hit, an octant or 8 cells of each, or random cells.
+        let mut bricks: Vec<BrickUpdate> = Vec::new();
+        let codes = (0..15u64)
+            .map(|i| (1 << 27) + i)
+            .chain((0..64).map(|i| (1 << 30) + i))
+            .chain((0..40).map(|i| (5 << 33) + 9 * i));
+        for (i, code) in codes.enumerate() {
+            let mut miss = [0u64; 8];
+            let mut hit = [0u64; 8];
+            match if i < 15 { 0 } else { i % 6 } {
+                0 | 1 => miss = [u64::MAX; 8],
+                2 => hit = [u64::MAX; 8],
+                3 => {
+                    miss[3] = u64::MAX;
+                    hit[5] = 0xff << 16;
+                }
+                4 => miss[1] = 0xff00_0000_00ff_ff00,
+                _ => {
+                    for cell in 0..512 {
+                        match (random.unit() * 3.0) as u32 {
+                            0 => miss[cell / 64] |= 1 << (cell % 64),
+                            1 => hit[cell / 64] |= 1 << (cell % 64),
+                            _ => {}
+                        }
+                    }
+                }
+            }
+            bricks.push(BrickUpdate {
+                code,
+                miss,
+                hit,
+                hit_counts: None,
+            });
+        }
+        // Into an empty tree, then again and again into its results: pruned leaves are updated
+        // (and expanded), down to the clamps where updates are skipped.
+        let mut tree = Octree::new();
+        for round in 0..8 {
+            batch_and_cell_by_cell(&tree, &model, &bricks);
+            tree.apply_bricks(&model, &bricks);
+            if round == 3 {
+                // Turn the updates around: hits where the misses were.
+                for brick in &mut bricks {
+                    std::mem::swap(&mut brick.hit, &mut brick.miss);
+                }
+            }
+        }
     }
 }

@@ -94,7 +94,7 @@ pub(crate) struct RayWalk {
 }
 
 impl RayWalk {
-    /// A walk that stands still (for an unused lane).
+    /// A walk that stands still in its end's cell (for an unused lane).
     #[cfg(target_arch = "x86_64")]
     fn idle() -> Self {
         RayWalk {
@@ -225,27 +225,38 @@ impl RayWalk {
     }
 }
 
-/// Cells a scalar walk takes between two rounds of marking: its loop makes no calls, so that its
-/// state stays in registers (a call would spill it on every step).
+/// Cells a scalar walk takes between two rounds of marking: the stepping loop makes no calls, so
+/// that its state stays in registers (a call would spill it on every step).
 const BURST: usize = 64;
 
-/// Walks every ray of `walks` to its end and gives each cell it passes to `mark`. Where the
-/// processor has AVX2, four walks go side by side in the lanes of its registers: the steps of one
-/// walk depend on each other, those of four walks do not. Each lane computes exactly what
-/// `RayWalk::step` computes.
-pub(crate) fn walk_all(walks: impl Iterator<Item = RayWalk>, mark: &mut impl FnMut(u64)) {
+/// Where the cells of walks go: a burst at a time, so that marking runs in a loop of its own
+/// with its state in registers.
+pub(crate) trait CellMarks {
+    /// A label no walk reaches, which a burst holds for a lane that took no step: marking it
+    /// changes no cell (a spare cell of a grid, say), so that marking needs no test for it.
+    fn no_cell(&self) -> u64;
+
+    /// Marks every cell of `cells`.
+    fn mark(&mut self, cells: &[u64]);
+}
+
+/// Walks every ray of `walks` to its end and gives each cell it passes to `marks`. Where the
+/// processor has AVX2, eight walks go side by side in the lanes of two groups of registers: the
+/// steps of one walk depend on each other, those of eight walks do not. Each lane computes
+/// exactly what `RayWalk::step` computes.
+pub(crate) fn walk_all(walks: impl Iterator<Item = RayWalk>, marks: &mut impl CellMarks) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has AVX2, checked just above.
-        unsafe { lanes::walk_four(walks, mark) };
+        unsafe { lanes::walk_eight(walks, marks) };
         return;
     }
     for walk in walks {
-        walk_one(walk, mark);
+        walk_one(walk, marks);
     }
 }
 
-fn walk_one(mut walk: RayWalk, mark: &mut impl FnMut(u64)) {
+fn walk_one(mut walk: RayWalk, marks: &mut impl CellMarks) {
     let mut burst = [0u64; BURST];
     loop {
         let mut len = 0;
@@ -258,9 +269,7 @@ fn walk_one(mut walk: RayWalk, mark: &mut impl FnMut(u64)) {
                 None => break,
             }
         }
-        for &cell in &burst[..len] {
-            mark(cell);
-        }
+        marks.mark(&burst[..len]);
         if len < BURST {
             return;
         }
@@ -271,109 +280,190 @@ fn walk_one(mut walk: RayWalk, mark: &mut impl FnMut(u64)) {
 mod lanes {
     use std::arch::x86_64::*;
 
-    use super::RayWalk;
+    use super::{CellMarks, RayWalk};
 
-    /// Four walks in the lanes of AVX2 registers; a lane whose walk ends takes the next one.
-    #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn walk_four(
-        mut walks: impl Iterator<Item = RayWalk>,
-        mark: &mut impl FnMut(u64),
-    ) {
-        // The lanes' state as arrays, loaded into registers between refills.
-        let mut state: [Option<RayWalk>; 4] = [None; 4];
-        for lane in &mut state {
-            *lane = walks.next();
+    /// Groups of four lanes, one AVX2 register per field and group.
+    const GROUPS: usize = 2;
+    const LANES: usize = 4 * GROUPS;
+    /// Rounds of eight steps between two rounds of marking.
+    const ROUNDS: usize = 16;
+
+    /// The lanes' walks, field by field, while they are out of the registers.
+    #[repr(C, align(32))]
+    #[derive(Default)]
+    struct Lanes {
+        t0: [f64; LANES],
+        t1: [f64; LANES],
+        t2: [f64; LANES],
+        d0: [f64; LANES],
+        d1: [f64; LANES],
+        d2: [f64; LANES],
+        length: [f64; LANES],
+        s0: [u64; LANES],
+        s1: [u64; LANES],
+        s2: [u64; LANES],
+        current: [u64; LANES],
+        end: [u64; LANES],
+        /// Steps left; 0 once the walk has ended.
+        left: [u64; LANES],
+    }
+
+    impl Lanes {
+        /// Puts `walk` into `lane`. A lane without a walk stands still in its end's cell, so
+        /// that it marks nothing.
+        fn set(&mut self, lane: usize, walk: Option<RayWalk>) {
+            let w = walk.unwrap_or(RayWalk::idle());
+            self.t0[lane] = w.t0;
+            self.t1[lane] = w.t1;
+            self.t2[lane] = w.t2;
+            self.d0[lane] = w.d0;
+            self.d1[lane] = w.d1;
+            self.d2[lane] = w.d2;
+            self.length[lane] = w.length;
+            self.s0[lane] = w.s0;
+            self.s1[lane] = w.s1;
+            self.s2[lane] = w.s2;
+            self.current[lane] = w.current;
+            self.end[lane] = w.end;
+            self.left[lane] = w.left;
         }
-        let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
-        while state.iter().any(Option::is_some) {
-            // Inactive lanes get a walk that is never stepped into the bursts (their results are
-            // ignored); any finite values do.
-            let lane = |i: usize| state[i].unwrap_or(RayWalk::idle());
-            let get = |f: fn(&RayWalk) -> f64| {
-                _mm256_set_pd(f(&lane(3)), f(&lane(2)), f(&lane(1)), f(&lane(0)))
-            };
-            let get_int = |f: fn(&RayWalk) -> u64| {
-                _mm256_set_epi64x(
-                    f(&lane(3)) as i64,
-                    f(&lane(2)) as i64,
-                    f(&lane(1)) as i64,
-                    f(&lane(0)) as i64,
-                )
-            };
-            let mut t0 = get(|w| w.t0);
-            let mut t1 = get(|w| w.t1);
-            let mut t2 = get(|w| w.t2);
-            let d0 = get(|w| w.d0);
-            let d1 = get(|w| w.d1);
-            let d2 = get(|w| w.d2);
-            let length = get(|w| w.length);
-            let mut current = get_int(|w| w.current);
-            let end = get_int(|w| w.end);
-            let s0 = get_int(|w| w.s0);
-            let s1 = get_int(|w| w.s1);
-            let s2 = get_int(|w| w.s2);
-            let mut left = get_int(|w| w.left);
-            let one = _mm256_set1_epi64x(1);
-            let none_left = _mm256_setzero_si256();
-            let active = (0..4).fold(0i32, |m, i| m | (i32::from(state[i].is_some()) << i));
-            let mut cells = [0u64; 4];
-            let ended = loop {
-                left = _mm256_sub_epi64(left, one);
-                let x_before_y = _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t1);
-                let pick0 = _mm256_and_pd(x_before_y, _mm256_cmp_pd::<_CMP_LT_OQ>(t0, t2));
-                let pick1 = _mm256_andnot_pd(x_before_y, _mm256_cmp_pd::<_CMP_LT_OQ>(t1, t2));
-                let pick2 = _mm256_andnot_pd(_mm256_or_pd(pick0, pick1), all);
-                let step = _mm256_or_si256(
-                    _mm256_or_si256(
-                        _mm256_and_si256(s0, _mm256_castpd_si256(pick0)),
-                        _mm256_and_si256(s1, _mm256_castpd_si256(pick1)),
-                    ),
-                    _mm256_and_si256(s2, _mm256_castpd_si256(pick2)),
-                );
-                current = _mm256_add_epi64(current, step);
-                t0 = _mm256_add_pd(t0, _mm256_and_pd(d0, pick0));
-                t1 = _mm256_add_pd(t1, _mm256_and_pd(d1, pick1));
-                t2 = _mm256_add_pd(t2, _mm256_and_pd(d2, pick2));
-                let reached = _mm256_castsi256_pd(_mm256_cmpeq_epi64(current, end));
-                let nearest = _mm256_min_pd(t2, _mm256_min_pd(t1, t0));
-                let beyond = _mm256_cmp_pd::<_CMP_NLE_UQ>(nearest, length);
-                let done = _mm256_movemask_pd(_mm256_or_pd(reached, beyond)) & active;
-                // A lane that took its last step keeps its cell and ends, as `RayWalk::step`
-                // does on its next call.
-                let spent =
-                    _mm256_movemask_pd(_mm256_castsi256_pd(_mm256_cmpeq_epi64(left, none_left)))
-                        & active;
-                _mm256_storeu_si256(cells.as_mut_ptr().cast(), current);
-                for (i, cell) in cells.iter().enumerate() {
-                    if (active & !done) >> i & 1 == 1 {
-                        mark(*cell);
+    }
+
+    /// One group's registers.
+    struct Group {
+        t0: __m256d,
+        t1: __m256d,
+        t2: __m256d,
+        /// The smallest of `t0`, `t1`, `t2`.
+        nearest: __m256d,
+        d0: __m256d,
+        d1: __m256d,
+        d2: __m256d,
+        length: __m256d,
+        s0: __m256i,
+        s1: __m256i,
+        s2: __m256i,
+        current: __m256i,
+        end: __m256i,
+        left: __m256i,
+    }
+
+    /// Group `g`'s lanes into registers.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn load(lanes: &Lanes, g: usize) -> Group {
+        // SAFETY (both): `g` is 0 or 1, so four lanes from `4 g` lie in the arrays, which the
+        // struct's alignment and their 32-byte sizes align to 32 bytes.
+        let f = |a: &[f64; LANES]| unsafe { _mm256_load_pd(a.as_ptr().add(4 * g)) };
+        let i = |a: &[u64; LANES]| unsafe { _mm256_load_si256(a.as_ptr().add(4 * g).cast()) };
+        let (t0, t1, t2) = (f(&lanes.t0), f(&lanes.t1), f(&lanes.t2));
+        Group {
+            t0,
+            t1,
+            t2,
+            nearest: _mm256_min_pd(t2, _mm256_min_pd(t1, t0)),
+            d0: f(&lanes.d0),
+            d1: f(&lanes.d1),
+            d2: f(&lanes.d2),
+            length: f(&lanes.length),
+            s0: i(&lanes.s0),
+            s1: i(&lanes.s1),
+            s2: i(&lanes.s2),
+            current: i(&lanes.current),
+            end: i(&lanes.end),
+            left: i(&lanes.left),
+        }
+    }
+
+    /// The state a group's steps change, back into the lanes.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn store(lanes: &mut Lanes, g: usize, group: &Group) {
+        // SAFETY: as in `load`.
+        unsafe {
+            _mm256_store_pd(lanes.t0.as_mut_ptr().add(4 * g), group.t0);
+            _mm256_store_pd(lanes.t1.as_mut_ptr().add(4 * g), group.t1);
+            _mm256_store_pd(lanes.t2.as_mut_ptr().add(4 * g), group.t2);
+            _mm256_store_si256(lanes.current.as_mut_ptr().add(4 * g).cast(), group.current);
+            _mm256_store_si256(lanes.left.as_mut_ptr().add(4 * g).cast(), group.left);
+        }
+    }
+
+    /// One step of a group's four walks, as `RayWalk::step` takes it: the cells to mark,
+    /// `no_cell_label` where a walk reached its end's cell or passed the ray's length, or had ended
+    /// before (no steps left). A walk that ends there is left with no steps.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn step(group: &mut Group, no_cell_label: __m256i) -> __m256i {
+        let ended = _mm256_cmpeq_epi64(group.left, _mm256_setzero_si256());
+        // `RayWalk::step`'s choice, the smallest tMax with ties to the later axis, by equality
+        // with the smallest: the values are finite (a ray's tDelta is at most the resolution
+        // over the smallest float, and a walk takes at most 3 x 2^16 steps), so no NaN makes
+        // the two differ.
+        let pick2 = _mm256_cmp_pd::<_CMP_EQ_OQ>(group.t2, group.nearest);
+        let pick1 = _mm256_andnot_pd(pick2, _mm256_cmp_pd::<_CMP_EQ_OQ>(group.t1, group.nearest));
+        let pick0 = _mm256_andnot_pd(
+            _mm256_or_pd(pick1, pick2),
+            _mm256_castsi256_pd(_mm256_set1_epi64x(-1)),
+        );
+        let advance = _mm256_blendv_epi8(
+            _mm256_blendv_epi8(group.s0, group.s1, _mm256_castpd_si256(pick1)),
+            group.s2,
+            _mm256_castpd_si256(pick2),
+        );
+        group.current = _mm256_add_epi64(group.current, advance);
+        group.t0 = _mm256_add_pd(group.t0, _mm256_and_pd(group.d0, pick0));
+        group.t1 = _mm256_add_pd(group.t1, _mm256_and_pd(group.d1, pick1));
+        group.t2 = _mm256_add_pd(group.t2, _mm256_and_pd(group.d2, pick2));
+        group.nearest = _mm256_min_pd(group.t2, _mm256_min_pd(group.t1, group.t0));
+        let reached = _mm256_cmpeq_epi64(group.current, group.end);
+        let beyond = _mm256_castpd_si256(_mm256_cmp_pd::<_CMP_NLE_UQ>(group.nearest, group.length));
+        let no_cell = _mm256_or_si256(_mm256_or_si256(reached, beyond), ended);
+        group.left =
+            _mm256_andnot_si256(no_cell, _mm256_sub_epi64(group.left, _mm256_set1_epi64x(1)));
+        _mm256_blendv_epi8(group.current, no_cell_label, no_cell)
+    }
+
+    /// Eight walks in the lanes of two groups of AVX2 registers; a lane whose walk ends takes
+    /// the next one.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn walk_eight(
+        mut walks: impl Iterator<Item = RayWalk>,
+        marks: &mut impl CellMarks,
+    ) {
+        let mut lanes = Lanes::default();
+        // Bit i: lane i has a walk.
+        let mut active = 0i32;
+        for lane in 0..LANES {
+            let walk = walks.next();
+            active |= i32::from(walk.is_some()) << lane;
+            lanes.set(lane, walk);
+        }
+        let mut burst = [[0u64; LANES]; ROUNDS];
+        let no_cell = _mm256_set1_epi64x(marks.no_cell() as i64);
+        while active != 0 {
+            // SAFETY (all below): AVX2 is enabled here; the stores write 4 lanes from 0 and 4
+            // into a row of 8.
+            // A lane whose walk ends idles to the end of the burst: refilling it at once would
+            // cost a branch the processor cannot predict, and the lanes' reload, every few steps.
+            let mut groups: [Group; GROUPS] = std::array::from_fn(|g| unsafe { load(&lanes, g) });
+            for row in &mut burst {
+                for (g, group) in groups.iter_mut().enumerate() {
+                    let cells = unsafe { step(group, no_cell) };
+                    unsafe { _mm256_storeu_si256(row.as_mut_ptr().add(4 * g).cast(), cells) };
+                }
+            }
+            marks.mark(burst.as_flattened());
+            for (g, group) in groups.iter().enumerate() {
+                unsafe { store(&mut lanes, g, group) };
+            }
+            for lane in 0..LANES {
+                if active >> lane & 1 == 1 && lanes.left[lane] == 0 {
+                    let walk = walks.next();
+                    if walk.is_none() {
+                        active &= !(1 << lane);
                     }
-                }
-                if done | spent != 0 {
-                    break done | spent;
-                }
-            };
-            // Back into the arrays: the lanes still walking keep their state; the ended ones take
-            // the next walks.
-            let store = |v: __m256d| {
-                let mut out = [0f64; 4];
-                _mm256_storeu_pd(out.as_mut_ptr(), v);
-                out
-            };
-            let (t0, t1, t2) = (store(t0), store(t1), store(t2));
-            let mut steps_left = [0u64; 4];
-            _mm256_storeu_si256(steps_left.as_mut_ptr().cast(), left);
-            _mm256_storeu_si256(cells.as_mut_ptr().cast(), current);
-            for i in 0..4 {
-                let Some(walk) = &mut state[i] else { continue };
-                if ended >> i & 1 == 1 {
-                    state[i] = walks.next();
-                } else {
-                    walk.t0 = t0[i];
-                    walk.t1 = t1[i];
-                    walk.t2 = t2[i];
-                    walk.current = cells[i];
-                    walk.left = steps_left[i];
+                    lanes.set(lane, walk);
                 }
             }
         }
@@ -383,6 +473,19 @@ mod lanes {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Labels of packed keys stay far below it.
+    const NO_CELL: u64 = u64::MAX;
+
+    impl CellMarks for Vec<u64> {
+        fn no_cell(&self) -> u64 {
+            NO_CELL
+        }
+
+        fn mark(&mut self, cells: &[u64]) {
+            self.extend(cells.iter().filter(|c| **c != NO_CELL));
+        }
+    }
 
     fn unpack(packed: u64) -> Key {
         Key([packed as u16, (packed >> 16) as u16, (packed >> 32) as u16])
@@ -411,7 +514,7 @@ mod tests {
     }
 
     #[test]
-    fn four_lanes_walk_exactly_as_one_walk_at_a_time() {
+    fn eight_lanes_walk_exactly_as_one_walk_at_a_time() {
         let grid = Grid::new(0.05);
         let origin = Point3::new(0.013f32, -0.021, 0.007);
         let mut random = crate::random::SplitMix64(0x9e37_79b9);
@@ -435,10 +538,10 @@ mod tests {
             .collect();
         let mut one_by_one = Vec::new();
         for walk in &walks {
-            walk_one(*walk, &mut |cell| one_by_one.push(cell));
+            walk_one(*walk, &mut one_by_one);
         }
         let mut together = Vec::new();
-        walk_all(walks.iter().copied(), &mut |cell| together.push(cell));
+        walk_all(walks.iter().copied(), &mut together);
         assert!(one_by_one.len() > 100_000);
         one_by_one.sort_unstable();
         together.sort_unstable();
