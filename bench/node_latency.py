@@ -328,6 +328,7 @@ def main():
     ap.add_argument("--clouds", type=float, default=0.0,
                     help="stream the scenario's depth cloud at this rate (Hz) and compare the latency at the "
                          "first rate with and without it")
+    ap.add_argument("--cloud-threads", type=int, help="clouds.threads instead of the shipped value")
     ap.add_argument("--margin", type=float, help="distance.max_distance instead of the scenario's margin, m")
     ap.add_argument("--ssm", action="store_true",
                     help="the verdict by speed and separation monitoring (safety.ssm.enabled) instead of the "
@@ -356,11 +357,13 @@ def main():
                       f"    distance:\n      max_distance: {margin}\n"
                       + ("    safety:\n      ssm:\n        enabled: true\n" if args.ssm else "")
                       + ("    clouds:\n      topics: [/bench/cloud]\n      reliable: true\n      wait: 0.5\n"
-                         f"      max_range: {sensor_range(args.scenario)}\n" if args.clouds else ""))
+                         f"      max_range: {sensor_range(args.scenario)}\n" if args.clouds else "")
+                      + (f"      threads: {args.cloud_threads}\n" if args.clouds and args.cloud_threads else ""))
     names = [f"c{i}_{j}" for i in range(len(configs[0])) for j in JOINTS]
     steps = trajectory(configs)
     dds = w.Dds()
     results = {"resolution": args.resolution, "margin": margin, "cylinders": len(configs[0]), "ssm": args.ssm,
+               "cloud_threads": args.cloud_threads,
                "odt": args.odt,
                "seconds": args.seconds, "machine": cpu_model(), "cpus": os.cpu_count(), "rates": {}}
     log = open(out / "node_latency_odt.log", "w")
@@ -468,11 +471,12 @@ def cloud_table(results):
     c = results["clouds"]
     w_, o = c["with"], c["without"]
     return "\n".join([
-        "| resolution | joint states | node latency p50 / p99 without clouds | with clouds | ratio p50 / p99 | "
-        "answered with clouds (skipped, lost) | clouds published / integrated per s | integration p50 / max | "
-        "cloud -> distance p50 / max |",
-        "|---|---|---|---|---|---|---|---|---|",
-        f"| {results['resolution']} m | {c['rate']:.0f} Hz | {o['node_latency_p50_ms']:.3f} / "
+        "| resolution | clouds.threads | joint states | node latency p50 / p99 without clouds | with clouds | "
+        "ratio p50 / p99 | answered with clouds (skipped, lost) | clouds published / integrated per s | "
+        "integration p50 / max | cloud -> distance p50 / max |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| {results['resolution']} m | {results.get('cloud_threads') or 'shipped'} | {c['rate']:.0f} Hz | "
+        f"{o['node_latency_p50_ms']:.3f} / "
         f"{o['node_latency_p99_ms']:.3f} ms | {w_['node_latency_p50_ms']:.3f} / {w_['node_latency_p99_ms']:.3f} ms | "
         f"{c['ratio_p50']:.2f} / {c['ratio_p99']:.2f} | {w_['answered']}/{w_['sent']} "
         f"({c['joint_states_skipped']}, {c['joint_states_lost']}) | "

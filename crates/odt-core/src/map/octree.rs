@@ -380,22 +380,23 @@ impl Octree {
             }
         }
         if depth == TREE_DEPTH {
-            let bit = |mask: &[u64; 8]| mask[first >> 6] >> (first & 63) & 1 == 1;
-            let value = self.nodes[slot].log_odds;
-            // A new cell takes its first update whole (OctoMap finds no node to skip it for).
-            let (delta, count) = if bit(&brick.hit) {
-                (model.hit, brick.hit_counts.map_or(1, |c| c[first]))
-            } else if bit(&brick.miss) {
-                (model.miss, 1)
-            } else {
-                return false;
-            };
-            self.nodes[slot].log_odds = if just_created {
-                model.repeat(model.add(value, delta), delta, count - 1)
-            } else {
-                model.repeat(value, delta, count)
-            };
-            return true;
+            return self.update_cell(slot, just_created, model, brick, first);
+        }
+        if span == 8 {
+            // The last level above the cells, from one byte of each mask: no call per cell.
+            let byte = |mask: &[u64; 8]| (mask[first >> 6] >> (first & 63)) as u8;
+            let updated = byte(&brick.hit) | byte(&brick.miss);
+            let mut just_created = just_created;
+            let mut touched = false;
+            for child in (0..8).filter(|c| updated >> c & 1 == 1) {
+                let (child_slot, created) = self.child_for_update(slot, child, just_created);
+                just_created = false;
+                touched |= self.update_cell(child_slot, created, model, brick, first + child);
+            }
+            if touched {
+                self.settle(slot);
+            }
+            return touched;
         }
         let cells = span / 8;
         let mut just_created = just_created;
@@ -435,6 +436,37 @@ impl Octree {
         } else {
             None
         }
+    }
+
+    /// The cell at `slot`, bit `bit` of `brick`'s masks: whether it was touched (OctoMap skips an
+    /// update of a cell at the clamp it pushes towards).
+    #[inline]
+    fn update_cell(
+        &mut self,
+        slot: usize,
+        just_created: bool,
+        model: &OccupancyModel,
+        brick: &BrickUpdate<'_>,
+        bit: usize,
+    ) -> bool {
+        let set = |mask: &[u64; 8]| mask[bit >> 6] >> (bit & 63) & 1 == 1;
+        let value = self.nodes[slot].log_odds;
+        let (delta, count) = if set(&brick.hit) {
+            (model.hit, brick.hit_counts.map_or(1, |c| c[bit]))
+        } else if set(&brick.miss) {
+            (model.miss, 1)
+        } else {
+            return false;
+        };
+        self.nodes[slot].log_odds = if just_created {
+            // A new cell takes its first update whole (OctoMap finds no node to skip it for).
+            model.repeat(model.add(value, delta), delta, count - 1)
+        } else if model.aborts(value, delta) {
+            return false;
+        } else {
+            model.repeat(value, delta, count)
+        };
+        true
     }
 
     /// Prunes `slot` if its eight children are equal leaves; otherwise sets it to their maximum.

@@ -117,10 +117,11 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
             let origin = to_f32(&sensor.origin);
             let mut times = Vec::new();
             let mut stats = None;
+            let mut report = None;
             for _ in 0..reps {
                 let mut map = OccupancyMap::new(resolution, config.map.occupancy)?;
                 let started = Instant::now();
-                map.insert_point_cloud(&points, origin, Some(sensor.max_range))?;
+                report = Some(map.insert_point_cloud(&points, origin, Some(sensor.max_range))?);
                 times.push(started.elapsed().as_secs_f64());
                 stats = Some(map.stats());
             }
@@ -131,6 +132,9 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                 "median_s": m,
                 "runs_s": times,
                 "points_per_s": points.len() as f64 / m,
+                // The distinct cells the rays touched: those updated as free, and as occupied.
+                "free_cells": report.map(|r| r.free_cells),
+                "occupied_cells": report.map(|r| r.occupied_cells),
                 "nodes": stats.map(|s| s.nodes),
                 "occupied_leaves": stats.map(|s| s.occupied_leaves),
                 "bytes": stats.map(|s| s.bytes_used),
