@@ -37,7 +37,7 @@ def read_sensor(path):
                 origin, max_range = np.array([float(x) for x in v[1:4]], dtype=np.float32), float(v[4])
             elif line.startswith("sensor_points "):
                 count = int(line.split()[1])
-                points = np.loadtxt([next(f) for _ in range(count)], usecols=(1, 2, 3), dtype=np.float64)
+                points = np.loadtxt([next(f) for _ in range(count)], dtype=np.float64, ndmin=2)
                 return origin, max_range, points.astype(np.float32)
     raise SystemExit(f"{path}: no sensor")
 

@@ -322,7 +322,10 @@ struct RayGrid {
 struct GridMarks<'a> {
     /// The layer's words, the spare one included.
     words: &'a mut [u64],
-    /// Whether a cell lay beyond the grid (its margin should prevent it).
+    /// Whether a cell lay beyond the grid's storage and its spare word. A last check only: it
+    /// sees no walk that leaves through a side of the box (its cells fall in a neighbouring row),
+    /// nor one whose cell falls in the spare word; what keeps the walks inside is the box's
+    /// slack (a walk ends within a cell of its end's cell).
     escaped: bool,
 }
 
@@ -528,6 +531,28 @@ mod tests {
         let region = ray_region(&grid, &far, &origin, Some(1e25));
         assert!(region.hi.0[1] <= near.0[1] + 2, "{:?}", region.hi);
         assert!(region.max_cells < 40, "{}", region.max_cells);
+    }
+
+    #[test]
+    fn grid_marks_mark_cells_and_note_those_past_the_storage() {
+        // Two words of cells and the spare one.
+        let mut words = vec![0u64; 3];
+        let mut marks = GridMarks {
+            words: &mut words,
+            escaped: false,
+        };
+        let no_cell = marks.no_cell();
+        marks.mark(&[0, 77, no_cell, 127]);
+        assert!(!marks.escaped);
+        assert_eq!(&marks.words[..2], &[1, 1 << 13 | 1 << 63]);
+        marks.mark(&[3 * 64 + 5]);
+        assert!(marks.escaped);
+        let mut marks = GridMarks {
+            words: &mut words,
+            escaped: false,
+        };
+        marks.mark(&[u64::MAX - 3]);
+        assert!(marks.escaped);
     }
 
     #[test]

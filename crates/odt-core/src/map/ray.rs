@@ -285,7 +285,7 @@ mod lanes {
     /// Groups of four lanes, one AVX2 register per field and group.
     const GROUPS: usize = 2;
     const LANES: usize = 4 * GROUPS;
-    /// Rounds of eight steps between two rounds of marking.
+    /// Rounds of a step in every lane between two rounds of marking.
     const ROUNDS: usize = 16;
 
     /// The lanes' walks, field by field, while they are out of the registers.
@@ -352,7 +352,7 @@ mod lanes {
     #[target_feature(enable = "avx2")]
     #[inline]
     unsafe fn load(lanes: &Lanes, g: usize) -> Group {
-        // SAFETY (both): `g` is 0 or 1, so four lanes from `4 g` lie in the arrays, which the
+        // SAFETY (both): `g < GROUPS`, so four lanes from `4 g` lie in the arrays, which the
         // struct's alignment and their 32-byte sizes align to 32 bytes.
         let f = |a: &[f64; LANES]| unsafe { _mm256_load_pd(a.as_ptr().add(4 * g)) };
         let i = |a: &[u64; LANES]| unsafe { _mm256_load_si256(a.as_ptr().add(4 * g).cast()) };
@@ -442,8 +442,8 @@ mod lanes {
         let mut burst = [[0u64; LANES]; ROUNDS];
         let no_cell = _mm256_set1_epi64x(marks.no_cell() as i64);
         while active != 0 {
-            // SAFETY (all below): AVX2 is enabled here; the stores write 4 lanes from 0 and 4
-            // into a row of 8.
+            // SAFETY (all below): AVX2 is enabled here; group g's store writes lanes 4 g to
+            // 4 g + 3 of a row of `LANES`.
             // A lane whose walk ends idles to the end of the burst: refilling it at once would
             // cost a branch the processor cannot predict, and the lanes' reload, every few steps.
             let mut groups: [Group; GROUPS] = std::array::from_fn(|g| unsafe { load(&lanes, g) });
