@@ -197,6 +197,20 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                     scenario_config.name
                 )
             })?;
+            // Each cylinder alone (the others without a pose): its narrow-phase pairs and its time.
+            let alone: Vec<(usize, f64)> = (0..cylinders.len())
+                .map(|i| {
+                    let one: Vec<Option<PlacedCylinder>> = cylinders
+                        .iter()
+                        .enumerate()
+                        .map(|(j, c)| if i == j { c.clone() } else { None })
+                        .collect();
+                    let runs: Vec<(DistanceReport, f64)> =
+                        (0..reps).map(|_| timed(&search, &map, &one)).collect();
+                    let times: Vec<f64> = runs.iter().map(|(_, t)| *t).collect();
+                    (runs[0].0.voxels_in_region, median(&times))
+                })
+                .collect();
             let (ms, mb) = (median(&t_search), median(&t_box));
             writeln!(
                 out,
@@ -218,6 +232,8 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                 "t_bounding_box_p99_ms": percentile(&t_box, 0.99),
                 "box_misses": misses,
                 "cylinders": s.cylinders.iter().map(cylinder_json).collect::<Vec<_>>(),
+                "pairs_per_cylinder": alone.iter().map(|(pairs, _)| *pairs).collect::<Vec<_>>(),
+                "t_search_alone_ms": alone.iter().map(|(_, t)| *t).collect::<Vec<_>>(),
             }));
         }
         let (mut t_search, mut t_box) = (Vec::new(), Vec::new());
