@@ -171,10 +171,7 @@ fn cast_rays(
             &mut elsewhere,
             &mut report.degenerate_rays,
         );
-        let mut free = GridMarks {
-            words: &mut cells.layers[FREE],
-            escaped: false,
-        };
+        let mut free = cells.marks(FREE);
         walk_all(walks, &mut free);
         let mut escaped = free.escaped;
         if let Some(first) = origin_cell {
@@ -313,8 +310,6 @@ impl CellLabels for GridFrame {
 /// layer has a spare word after its cells' for the walks' `no_cell`.
 struct RayGrid {
     frame: GridFrame,
-    /// Words of cells per layer, the spare one not counted.
-    words: usize,
     layers: [Vec<u64>; 2],
 }
 
@@ -360,7 +355,8 @@ impl CellMarks for HashedMarks<'_> {
     }
 
     fn mark(&mut self, cells: &[u64]) {
-        for &cell in cells.iter().filter(|c| **c != u64::MAX) {
+        let no_cell = self.no_cell();
+        for &cell in cells.iter().filter(|c| **c != no_cell) {
             self.cells.insert_packed(self.layer, cell);
         }
     }
@@ -380,20 +376,24 @@ impl RayGrid {
             let words = cells.div_ceil(64) as usize;
             Self {
                 frame: GridFrame { lo, dims },
-                words,
                 layers: [vec![0; words + 1], vec![0; words + 1]],
             }
         })
     }
 
-    /// Marks a cell; false if it lies beyond the grid's storage.
-    #[inline(always)]
-    fn mark(&mut self, layer: usize, cell: u64) -> bool {
-        let word = (cell >> 6) as usize;
-        if word < self.words {
-            self.layers[layer][word] |= 1 << (cell & 63);
+    /// Where walks mark their cells in `layer`.
+    fn marks(&mut self, layer: usize) -> GridMarks<'_> {
+        GridMarks {
+            words: &mut self.layers[layer],
+            escaped: false,
         }
-        word < self.words
+    }
+
+    /// Marks a cell; false if it lies beyond the grid's storage (as `GridMarks` tells).
+    fn mark(&mut self, layer: usize, cell: u64) -> bool {
+        let mut marks = self.marks(layer);
+        marks.mark(&[cell]);
+        !marks.escaped
     }
 
     fn mark_key(&mut self, layer: usize, key: Key) -> bool {

@@ -312,13 +312,9 @@ impl Octree {
             // Every brick below present and each updated alike: a leaf still (see
             // `uniform_update`).
             let bricks_below = 1usize << (3 * (BRICK_DEPTH - depth));
-            let first = bricks
-                .first()
-                .and_then(|b| Self::uniform_update(model, b, 0, 512));
-            if let Some(delta) = first.filter(|_| bricks.len() == bricks_below) {
-                if bricks[1..]
-                    .iter()
-                    .all(|b| Self::uniform_update(model, b, 0, 512) == Some(delta))
+            let uniform = |b: &BrickUpdate<'_>| Self::uniform_update(model, b, 0, 512);
+            if let Some(delta) = bricks.first().and_then(uniform) {
+                if bricks.len() == bricks_below && bricks.iter().all(|b| uniform(b) == Some(delta))
                 {
                     let node = &mut self.nodes[slot];
                     node.log_odds = model.add(node.log_odds, delta);
@@ -353,8 +349,9 @@ impl Octree {
         touched
     }
 
-    /// The cells of `brick` below the node at `slot`, a node at `depth` whose cells start at
-    /// bit `first` of the brick's masks. Returns whether anything below was touched.
+    /// The cells of `brick` below the node at `slot`, a node at `depth` (the brick's or deeper,
+    /// above the cells) whose cells start at bit `first` of the brick's masks. Returns whether
+    /// anything below was touched.
     fn update_cells(
         &mut self,
         slot: usize,
@@ -372,18 +369,16 @@ impl Octree {
                 return false;
             }
         }
-        if self.nodes[slot].children == LEAF && depth < TREE_DEPTH {
+        if self.nodes[slot].children == LEAF {
             if let Some(delta) = Self::uniform_update(model, brick, first, span) {
                 let node = &mut self.nodes[slot];
                 node.log_odds = model.add(node.log_odds, delta);
                 return true;
             }
         }
-        if depth == TREE_DEPTH {
-            return self.update_cell(slot, just_created, model, brick, first);
-        }
         if span == 8 {
             // The last level above the cells, from one byte of each mask: no call per cell.
+            // (So this is never called for a cell itself.)
             let byte = |mask: &[u64; 8]| (mask[first >> 6] >> (first & 63)) as u8;
             let updated = byte(&brick.hit) | byte(&brick.miss);
             let mut just_created = just_created;
