@@ -453,6 +453,62 @@ fn tiny_and_huge_cylinders_near_big_pruned_leaves() {
     }
 }
 
+/// A floor one cell thick, 4 x 4 m at 0.02 m (40,000 voxels, the top at z = 0.02), across the
+/// tree's center, and caps above it: every voxel under a cap lies at the same distance, hundreds
+/// of them, as under a robot's base standing over a slab.
+#[test]
+fn caps_parallel_to_a_wide_floor() {
+    let mut map = map_at(0.02);
+    let corner = key_of(&map, -2.0 + 0.01, -2.0 + 0.01, 0.01);
+    let keys: Vec<Key> = (0..200)
+        .flat_map(|dx| (0..200).map(move |dy| (dx, dy)))
+        .map(|(dx, dy)| Key([corner.0[0] + dx, corner.0[1] + dy, corner.0[2]]))
+        .collect();
+    map.insert_hits(keys, false);
+    let floor_top = 0.02;
+    let mut random = Random(11);
+    let mut cylinders = Vec::new();
+    for gap in [0.15, 0.02, 0.3, 0.499] {
+        for tilt in [0.0, 1e-9, 1e-3] {
+            let (radius, half_height) = (random.range(0.05, 0.3), random.range(0.05, 0.5));
+            let axis = Vector3::new(tilt, 0.0, 1.0).normalize();
+            // The cap's lowest point `gap` above the floor.
+            let lowest = half_height * axis.z + radius * tilt.abs() / (1.0 + tilt * tilt).sqrt();
+            let center = Vector3::new(
+                random.range(-1.0, 1.0),
+                random.range(-1.0, 1.0),
+                floor_top + gap + lowest,
+            );
+            cylinders.push(PlacedCylinder {
+                radius,
+                half_height,
+                world_from_cylinder: pose(center, axis),
+            });
+        }
+    }
+    check_all("caps over a floor", &map, &cylinders, 0.5);
+    // The voxels under a cap tie with the nearest one found: the search runs the narrow phase
+    // on a few of them, not on every one of the hundreds, and it opens few nodes, since it
+    // bounds each by its occupied children rather than its cube (which reaches up towards the
+    // cap: 61-480 nodes so, 28-150 with the children's boxes). Each cylinder alone, to count
+    // its own.
+    let search = DistanceQuery {
+        margin: 0.5,
+        method: Method::Search,
+    };
+    for (i, cylinder) in cylinders.iter().enumerate() {
+        let report = search.run(&map, &[Some(cylinder.clone())]);
+        let under = std::f64::consts::PI * cylinder.radius.powi(2) / (0.02 * 0.02);
+        assert!(
+            report.voxels_in_region <= 6 && report.nodes_opened <= 160,
+            "cylinder {i}: {} narrow-phase pairs and {} nodes opened, about {under:.0} voxels \
+             under the cap",
+            report.voxels_in_region,
+            report.nodes_opened
+        );
+    }
+}
+
 /// A map with one voxel: the cube [0, 0.1]^3.
 fn single_voxel() -> OccupancyMap {
     let mut map = map_at(0.1);

@@ -163,6 +163,8 @@ pub struct DistanceReport {
     /// Occupied voxels the narrow phase considered: those in the box for `BoundingBox`, those
     /// the search reached for `Search`.
     pub voxels_in_region: usize,
+    /// Inner octree nodes the search opened to bound their children (0 for `BoundingBox`).
+    pub nodes_opened: usize,
 }
 
 impl DistanceReport {
@@ -178,6 +180,7 @@ impl DistanceReport {
                 })
                 .collect(),
             voxels_in_region: 0,
+            nodes_opened: 0,
         }
     }
 
@@ -217,6 +220,7 @@ fn nearer(a: &DistanceReport, b: &DistanceReport) -> DistanceReport {
             })
             .collect(),
         voxels_in_region: a.voxels_in_region + b.voxels_in_region,
+        nodes_opened: a.nodes_opened + b.nodes_opened,
     }
 }
 
@@ -283,10 +287,12 @@ impl DistanceQuery {
         prepared: &[Option<NarrowCylinder>],
         accept: impl Fn(&Voxel) -> bool,
     ) -> DistanceReport {
-        let (nearest, voxels_in_region) = match self.method {
+        let (nearest, voxels_in_region, nodes_opened) = match self.method {
             Method::Search => search::nearest(map, prepared, self.margin, accept),
             Method::BoundingBox => {
-                bounding_box::nearest(map, cylinders, prepared, self.margin, accept)
+                let (nearest, voxels) =
+                    bounding_box::nearest(map, cylinders, prepared, self.margin, accept);
+                (nearest, voxels, 0)
             }
         };
         let results = cylinders
@@ -311,6 +317,7 @@ impl DistanceQuery {
         DistanceReport {
             cylinders: results,
             voxels_in_region,
+            nodes_opened,
         }
     }
 

@@ -5,10 +5,12 @@
 
 use nalgebra::{Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::query::details::closest_points_segment_segment_with_locations_nD;
 use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::shape::{Cuboid, Cylinder as ParryCylinder};
+use parry3d_f64::shape::{Cuboid, Cylinder as ParryCylinder, SegmentPointLocation};
 
 use super::PlacedCylinder;
+use crate::map::Aabb;
 
 /// A pair's distance is settled when its certified lower and upper bounds are this close, m.
 pub(crate) const SETTLED_GAP: f64 = 1e-10;
@@ -27,6 +29,9 @@ const MORE_PROJECTIONS: usize = 10_000;
 /// Golden-section steps along a cube edge: the interval shrinks to 0.618^60 (about 3e-13) of the
 /// edge.
 const EDGE_STEPS: usize = 60;
+/// How far beyond the best gap an edge's distance from the axis, less the radius, must lie for
+/// the edge to be passed over, m.
+const FEATURE_SLACK: f64 = 1e-12;
 /// Projections from the cylinder's support along each face normal.
 const FACE_PROJECTIONS: usize = 8;
 /// Alternating projections that look for a common point when GJK reports an intersection.
@@ -83,6 +88,15 @@ fn cylinder_support(n: Vector, radius: f64, half_height: f64) -> f64 {
     half_height * n.y.abs() + radius * (n.x * n.x + n.z * n.z).sqrt()
 }
 
+/// The point of a segment at a location parry found on it.
+fn segment_point((a, b): (Vector, Vector), location: SegmentPointLocation) -> Vector {
+    match location {
+        SegmentPointLocation::OnVertex(0) => a,
+        SegmentPointLocation::OnVertex(_) => b,
+        SegmentPointLocation::OnEdge([u, v]) => a * u + b * v,
+    }
+}
+
 /// The point of a cylinder centered at the origin along y nearest to `p`.
 fn project_on_cylinder(p: Vector, radius: f64, half_height: f64) -> Vector {
     let radial = (p.x * p.x + p.z * p.z).sqrt();
@@ -132,9 +146,13 @@ pub(crate) struct Separation {
 }
 
 impl Separation {
-    pub fn lower_bound(&self, center: &Point3<f64>, size: f64) -> f64 {
+    /// A lower bound of the distance to every point of a box (negative where the box reaches
+    /// past the cylinder's support).
+    pub fn lower_bound(&self, bounds: &Aabb) -> f64 {
+        // The box's smallest `normal . y`: each axis at the face that lies lower along it.
         let n = &self.normal;
-        n.dot(&center.coords) - 0.5 * size * (n.x.abs() + n.y.abs() + n.z.abs()) - self.reach
+        let low = |a: usize| (n[a] * bounds.min[a]).min(n[a] * bounds.max[a]);
+        low(0) + low(1) + low(2) - self.reach
     }
 }
 
@@ -180,43 +198,20 @@ impl NarrowCylinder {
         Separation { normal, reach }
     }
 
-    /// A lower bound of the distance to the axis-aligned cube at `center` with edge `size`: the
-    /// cube's and the cylinder's supports along the direction from the axis to the cube, found
-    /// by one round of projections between the axis segment and the cube (exact when that
-    /// direction separates them best, as for a face or an edge seen square on). Never above
-    /// the distance.
-    pub fn lower_bound(&self, center: &Point3<f64>, size: f64) -> (f64, Option<Separation>) {
-        let half = 0.5 * size;
-        let h = self.half_height;
-        let a = &self.axis;
-        let v = center.coords - self.center;
-        let (lo, hi) = (v.add_scalar(-half), v.add_scalar(half));
-        // The point of the axis nearest the cube's center, the cube's point nearest to it, and
-        // the axis point nearest to that (max/min rather than clamp: no panic path).
-        let t = v.dot(a).max(-h).min(h);
-        let q = (a * t).sup(&lo).inf(&hi);
-        let x = a * q.dot(a).max(-h).min(h);
-        let w = x.sup(&lo).inf(&hi) - x;
-        let length = w.norm();
-        if length <= 0.0 {
-            return (0.0, None);
-        }
-        let separation = self.separation_along(w / length);
-        (
-            separation.lower_bound(center, size).max(0.0),
-            Some(separation),
-        )
-    }
-
-    /// A lower bound of the distance to a cube closer than `lower_bound` where the cylinder's
-    /// caps or rims face it: two rounds of projections between the solid cylinder and the cube
-    /// (world frame), then the supports along the direction found. For leaves about to meet
-    /// the narrow phase.
-    pub fn close_lower_bound(&self, center: &Point3<f64>, size: f64) -> f64 {
-        let half = 0.5 * size;
+    /// A lower bound of the distance to an axis-aligned box, and the direction it was found
+    /// along (`None` where the projections meet: the bound is 0). Two rounds of alternating
+    /// projections between the solid cylinder and the box, from the box's center, give a
+    /// direction, and the box's and the cylinder's supports along it a bound; the cap's plane
+    /// facing the box gives another, and the larger counts. Exact when the direction separates
+    /// them best, as for a face seen square on by a cap or the side, or a box beside the rim.
+    /// Never above the distance.
+    pub fn lower_bound(&self, bounds: &Aabb) -> (f64, Option<Separation>) {
         let (h, r, a) = (self.half_height, self.radius, &self.axis);
-        let v = center.coords - self.center;
-        let (lo, hi) = (v.add_scalar(-half), v.add_scalar(half));
+        let (lo, hi) = (
+            bounds.min.coords - self.center,
+            bounds.max.coords - self.center,
+        );
+        // max/min rather than clamp: no panic path.
         let onto_cylinder = |q: &Vector3<f64>| {
             let t = q.dot(a);
             let radial = q - a * t;
@@ -228,7 +223,7 @@ impl NarrowCylinder {
             };
             a * t.max(-h).min(h) + radial
         };
-        let mut q = v;
+        let mut q = 0.5 * (lo + hi);
         let mut w = Vector3::zeros();
         for _ in 0..2 {
             let p = onto_cylinder(&q);
@@ -237,11 +232,23 @@ impl NarrowCylinder {
         }
         let length = w.norm();
         if length <= 0.0 {
-            return 0.0;
+            return (0.0, None);
         }
-        self.separation_along(w / length)
-            .lower_bound(center, size)
-            .max(0.0)
+        let projected = self.separation_along(w / length);
+        // The cap's plane on the box's side: where a cap lies almost parallel to a face (a base
+        // over a floor, tilted by rounding), the projections barely turn from the vertical and
+        // bound every box by the rim's lowest point; the plane bounds each by its own gap.
+        let normal = if (lo + hi).dot(a) < 0.0 { -a } else { *a };
+        let cap = Separation {
+            normal,
+            reach: normal.dot(&self.center) + h,
+        };
+        let (by_projection, by_cap) = (projected.lower_bound(bounds), cap.lower_bound(bounds));
+        if by_cap > by_projection {
+            (by_cap.max(0.0), Some(cap))
+        } else {
+            (by_projection.max(0.0), Some(projected))
+        }
     }
 
     fn local_cube(&self, center: &Point3<f64>, size: f64) -> LocalCube {
@@ -471,19 +478,20 @@ impl NarrowCylinder {
         let onto_cylinder = |q: Vector| project_on_cylinder(q, r, h);
         let mut lower = f64::NEG_INFINITY;
         let mut best = (f64::INFINITY, Vector::ZERO, Vector::ZERO);
-        let mut consider = |p: Vector, q: Vector| {
+        let mut consider = |p: Vector, q: Vector, best: &mut (f64, Vector, Vector)| {
             let gap = (q - p).length();
             if gap < best.0 {
-                best = (gap, p, q);
+                *best = (gap, p, q);
             }
             lower = lower.max(self.lower_bound_along(cube, q - p));
         };
         let signs = [-e, e];
+        let spine = (Vector::new(0.0, -h, 0.0), Vector::new(0.0, h, 0.0));
         for x in signs {
             for y in signs {
                 for z in signs {
                     let q = in_local([x, y, z]);
-                    consider(onto_cylinder(q), q);
+                    consider(onto_cylinder(q), q, &mut best);
                 }
             }
         }
@@ -497,6 +505,20 @@ impl NarrowCylinder {
                         c[(axis + 2) % 3] = b;
                         in_local(c)
                     };
+                    // The solid lies within r of its axis: an edge farther than that from the
+                    // axis, by more than the best gap so far, cannot hold the cube's nearest
+                    // point (the slack covers rounding in the segments' distance).
+                    let (from, to) = (on_edge(-e), on_edge(e));
+                    let (on_axis, on_segment) = closest_points_segment_segment_with_locations_nD(
+                        (&spine.0, &spine.1),
+                        (&from, &to),
+                    );
+                    let apart = (segment_point(spine, on_axis)
+                        - segment_point((from, to), on_segment))
+                    .length();
+                    if apart - r > best.0 + FEATURE_SLACK {
+                        continue;
+                    }
                     let gap = |t: f64| {
                         let q = on_edge(t);
                         (q - onto_cylinder(q)).length()
@@ -519,7 +541,7 @@ impl NarrowCylinder {
                         }
                     }
                     let q = on_edge(0.5 * (lo + hi));
-                    consider(onto_cylinder(q), q);
+                    consider(onto_cylinder(q), q, &mut best);
                 }
             }
         }
@@ -536,7 +558,7 @@ impl NarrowCylinder {
                 // the face: a few projections (fast between flat parts) find one that does.
                 for _ in 0..FACE_PROJECTIONS {
                     let q = cube.project(p);
-                    consider(p, q);
+                    consider(p, q, &mut best);
                     p = onto_cylinder(q);
                 }
             }

@@ -1,8 +1,8 @@
-//! Nearest-first branch and bound over the octree. Each node's cube has a cheap lower bound on
-//! its distance to the cylinder; nodes are taken in the order of that bound, and a node whose
-//! bound cannot beat the best distance so far (or the margin, before one is found) is never
-//! opened, so the narrow phase runs only on voxels that might win and the walk never leaves the
-//! region within the margin.
+//! Nearest-first branch and bound over the octree. Each node has a cheap lower bound on its
+//! distance to the cylinder, from the box of its occupied children; nodes are taken in the order
+//! of that bound, and a node whose bound cannot beat the best distance so far (or the margin,
+//! before one is found) is never opened, so the narrow phase runs only on voxels that might win
+//! and the walk never leaves the region within the margin.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -16,6 +16,12 @@ use super::Nearest;
 
 /// How much farther than the margin the search looks, m.
 const MARGIN_SLACK: f64 = 1e-9;
+/// Once a pair is found, a node is opened only if its bound lies this far below the pair's
+/// distance, m. Where many voxels lie at one distance (a cap parallel to a floor), rounding
+/// scatters their bounds around it by some 1e-17 m, and without this each would be opened in
+/// vain. The distance reported is the least bound so dropped where that is below the pair's,
+/// so it stays never above the true distance, and at most this much farther below it.
+const TIE: f64 = 1e-12;
 
 /// A node waiting to be opened: its bound, and where it waits in `Frontier::nodes` (the heap
 /// moves only these 16 bytes).
@@ -107,18 +113,25 @@ pub(super) fn nearest(
     cylinders: &[Option<NarrowCylinder>],
     margin: f64,
     accept: impl Fn(&Voxel) -> bool,
-) -> (Vec<Option<Nearest>>, usize) {
-    let mut reached = 0;
+) -> (Vec<Option<Nearest>>, usize, usize) {
+    let mut work = Work::default();
     let mut frontier = Frontier::with_capacity(256);
     let nearest = cylinders
         .iter()
         .map(|cylinder| {
             let cylinder = cylinder.as_ref()?;
             frontier.clear();
-            nearest_one(map, cylinder, margin, &accept, &mut frontier, &mut reached)
+            nearest_one(map, cylinder, margin, &accept, &mut frontier, &mut work)
         })
         .collect();
-    (nearest, reached)
+    (nearest, work.reached, work.opened)
+}
+
+/// What a search did: the voxels it handed to the narrow phase and the inner nodes it opened.
+#[derive(Default)]
+struct Work {
+    reached: usize,
+    opened: usize,
 }
 
 fn nearest_one(
@@ -127,7 +140,7 @@ fn nearest_one(
     margin: f64,
     accept: &impl Fn(&Voxel) -> bool,
     frontier: &mut Frontier,
-    reached: &mut usize,
+    work: &mut Work,
 ) -> Option<Nearest> {
     // Every voxel within the margin overlaps the cylinder's bounds grown by the margin. The
     // walk looks a little farther (MARGIN_SLACK) so that rounding in a bound, or a region edge
@@ -141,12 +154,16 @@ fn nearest_one(
         max: max + grow,
     })?;
     let root = map.occupied_start(&region)?;
-    let mut bound = Bound {
-        limit: reach,
-        inclusive: true,
+    let mut cut = Cut {
+        bound: Bound {
+            limit: reach,
+            inclusive: true,
+        },
+        tie: 0.0,
+        tied: f64::INFINITY,
     };
-    let (lower, separation) = cylinder.lower_bound(&root.center, root.size);
-    if !bound.admits(lower) {
+    let (lower, separation) = cylinder.lower_bound(&root.occupied);
+    if !cut.admits(lower) {
         return None;
     }
     frontier.push(
@@ -161,7 +178,7 @@ fn nearest_one(
     // The direction of the best pair so far, which bounds every node at the cost of a dot product.
     let mut best_separation: Option<Separation> = None;
     while let Some(Pending { lower, index, .. }) = frontier.heap.pop() {
-        if !bound.admits(lower) {
+        if !cut.admits(lower) {
             break;
         }
         let Waiting {
@@ -172,10 +189,10 @@ fn nearest_one(
         // The best pair may have been found after the node was pushed: its direction bounds the
         // node for a dot product.
         let lower = match &best_separation {
-            Some(s) => lower.max(s.lower_bound(&node.center, node.size)),
+            Some(s) => lower.max(s.lower_bound(&node.occupied)),
             None => lower,
         };
-        if !bound.admits(lower) {
+        if !cut.admits(lower) {
             continue;
         }
         // A node is bounded by its parent's direction when pushed; its own (dearer) bound is
@@ -183,9 +200,9 @@ fn nearest_one(
         let separation = if refined {
             separation
         } else {
-            let (own, separation) = cylinder.lower_bound(&node.center, node.size);
+            let (own, separation) = cylinder.lower_bound(&node.occupied);
             let lower = lower.max(own);
-            if !bound.admits(lower) {
+            if !cut.admits(lower) {
                 continue;
             }
             frontier.nodes[index as usize].refined = true;
@@ -197,19 +214,18 @@ fn nearest_one(
             separation
         };
         if node.is_leaf {
-            if !bound.admits(cylinder.close_lower_bound(&node.center, node.size)) {
-                continue;
-            }
             let voxel = map.voxel(&node);
             if !accept(&voxel) {
                 continue;
             }
-            *reached += 1;
-            if let Some(pair) = cylinder.pair(&node.center, node.size, bound.limit, bound) {
-                bound = Bound {
+            work.reached += 1;
+            if let Some(pair) = cylinder.pair(&voxel.center, voxel.size, cut.bound.limit, cut.bound)
+            {
+                cut.bound = Bound {
                     limit: pair.distance,
                     inclusive: false,
                 };
+                cut.tie = TIE;
                 best = Some(Nearest { pair, voxel });
                 if pair.in_collision {
                     break;
@@ -218,23 +234,61 @@ fn nearest_one(
             }
             continue;
         }
+        work.opened += 1;
         map.occupied_children(&node, &region, |child| {
-            let lower = [&separation, &best_separation]
-                .into_iter()
-                .flatten()
-                .map(|s| s.lower_bound(&child.center, child.size))
-                .fold(0.0, f64::max);
-            if bound.admits(lower) {
+            // Without a direction to bound it by (near the start, where the node held the
+            // cylinder), a child's own bound is computed at once: it would come first anyway.
+            let waiting = if separation.is_none() && best_separation.is_none() {
+                let (lower, separation) = cylinder.lower_bound(&child.occupied);
+                (lower, true, separation)
+            } else {
+                let lower = [&separation, &best_separation]
+                    .into_iter()
+                    .flatten()
+                    .map(|s| s.lower_bound(&child.occupied))
+                    .fold(0.0, f64::max);
+                (lower, false, None)
+            };
+            let (lower, refined, separation) = waiting;
+            if cut.admits(lower) {
                 frontier.push(
                     lower,
                     Waiting {
                         node: child,
-                        refined: false,
-                        separation: None,
+                        refined,
+                        separation,
                     },
                 );
             }
         });
     }
-    best
+    // A node dropped as a tie may hold a voxel nearer than the best pair by less than TIE: the
+    // distance reported is never above its bound.
+    best.map(|mut nearest| {
+        nearest.pair.distance = nearest.pair.distance.min(cut.tied);
+        nearest
+    })
+}
+
+/// What a node's bound must beat to be opened.
+struct Cut {
+    /// The margin (inclusive) until a pair is found, then the best pair's distance.
+    bound: Bound,
+    /// How far below the best pair's distance a bound must lie (0 until a pair is found).
+    tie: f64,
+    /// The least bound of the nodes dropped within `tie` of the best pair's distance.
+    tied: f64,
+}
+
+impl Cut {
+    /// Whether a node with this lower bound is opened; one dropped as a tie is remembered.
+    fn admits(&mut self, lower: f64) -> bool {
+        if self.bound.admits(lower + self.tie) {
+            return true;
+        }
+        if self.bound.admits(lower) {
+            self.tied = self.tied.min(lower);
+        }
+        false
+    }
 }

@@ -15,7 +15,7 @@ mod ray;
 
 use std::path::PathBuf;
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use thiserror::Error;
 
 pub use cad::{CadMode, CadModel, CadReport};
@@ -26,7 +26,7 @@ pub use key::{Grid, Key, TREE_DEPTH};
 pub use occupancy::{log_odds, OccupancyModel, OccupancyParams};
 
 use cells::{BrickMap, HitCounts};
-use octree::{BrickUpdate, KeyBox, NodeRef, Octree};
+use octree::{BrickUpdate, Children, KeyBox, NodeRef, Octree};
 
 /// A map that cannot be made, read or written; names the file or the parameter.
 #[derive(Debug, Error)]
@@ -120,6 +120,14 @@ impl Voxel {
     }
 }
 
+/// Calls `visit` with the index of each set bit of `bits`, lowest first.
+fn for_each_bit(mut bits: u8, mut visit: impl FnMut(u32)) {
+    while bits != 0 {
+        visit(bits.trailing_zeros());
+        bits &= bits - 1;
+    }
+}
+
 /// The part of the tree a search may look at (the cells a box overlaps).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchRegion(KeyBox);
@@ -132,12 +140,16 @@ pub struct SearchRegion(KeyBox);
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MapNode {
     node: NodeRef,
-    /// The cube's center, world frame, m.
-    pub center: Point3<f64>,
-    /// Edge of the cube, m.
-    pub size: f64,
-    /// An occupied leaf: a voxel.
+    /// An occupied leaf: a voxel (`OccupancyMap::voxel`).
     pub is_leaf: bool,
+    /// A box holding every occupied leaf below the node that lies in the search's region: a
+    /// leaf's cube, or the union of an inner node's occupied children's cubes in the region.
+    /// A search bounds a node by this box rather than by its cube: where the occupied cells
+    /// fill only part of a node (a floor slab one cell thick at the bottom of every node above
+    /// it), the cube reaches towards the robot and its bound is loose.
+    pub occupied: Aabb,
+    /// An inner node's children that the search is offered.
+    children: Children,
 }
 
 /// The layer of [`OccupancyMap`]'s static cells that sensor rays never clear while protected.
@@ -506,33 +518,15 @@ impl OccupancyMap {
     }
 
     /// A search's first node within `region`: the deepest node below which lie all the leaves
-    /// that overlap the region and may be occupied (walking down from the root while a single
-    /// child holds them). `None` when no such leaf exists.
+    /// that overlap the region and may be occupied. `None` when no such leaf exists.
     pub fn occupied_start(&self, region: &SearchRegion) -> Option<MapNode> {
-        let mut node = self.tree.root_node()?;
-        let (value, mut is_leaf) = self.tree.node(&node);
-        if !self.model.is_occupied(value) || !region.0.overlaps(node.min_key, Octree::cells(&node))
+        let root = self.tree.root_node()?;
+        let (value, is_leaf) = self.tree.node(&root);
+        if !self.model.is_occupied(value) || !region.0.overlaps(root.min_key, Octree::cells(&root))
         {
             return None;
         }
-        while !is_leaf {
-            let mut only = None;
-            let mut count = 0;
-            self.tree.for_each_child(&node, |child, value, leaf| {
-                if self.model.is_occupied(value)
-                    && region.0.overlaps(child.min_key, Octree::cells(&child))
-                {
-                    count += 1;
-                    only = Some((child, leaf));
-                }
-            });
-            match (count, only) {
-                (0, _) => return None,
-                (1, Some((child, leaf))) => (node, is_leaf) = (child, leaf),
-                _ => break,
-            }
-        }
-        Some(self.map_node(node, is_leaf))
+        self.search_node(root, is_leaf, region)
     }
 
     /// Calls `visit` with each child of `node` within `region` that is an occupied leaf or may
@@ -543,34 +537,77 @@ impl OccupancyMap {
         region: &SearchRegion,
         mut visit: impl FnMut(MapNode),
     ) {
-        self.tree
-            .for_each_child(&node.node, |child, value, is_leaf| {
-                if self.model.is_occupied(value)
-                    && region.0.overlaps(child.min_key, Octree::cells(&child))
-                {
-                    visit(self.map_node(child, is_leaf));
+        let children = &node.children;
+        for_each_bit(children.within, |i| {
+            let leaf = children.leaves & (1 << i) != 0;
+            if let Some(child) = self.search_node(children.node(i), leaf, region) {
+                visit(child);
+            }
+        });
+    }
+
+    /// The node as a search meets it, with the box of its occupied content. An inner node with
+    /// a single child offered is passed over for that child (a node holding the region's edge
+    /// or the tree's center is often one of a chain of such). `None` for an inner node none of
+    /// whose children is offered: it holds nothing to find.
+    fn search_node(
+        &self,
+        mut node: NodeRef,
+        mut is_leaf: bool,
+        region: &SearchRegion,
+    ) -> Option<MapNode> {
+        let (occupied, children) = loop {
+            if is_leaf {
+                break (self.cube(node.min_key, node.depth), Children::default());
+            }
+            let children =
+                self.tree
+                    .children_within(&node, |v| self.model.is_occupied(v), &region.0);
+            match children.within.count_ones() {
+                0 => return None,
+                1 => {
+                    let i = children.within.trailing_zeros();
+                    (node, is_leaf) = (children.node(i), children.leaves != 0);
                 }
-            });
+                _ => {
+                    // The union of the children's cubes, from their own centers and half edge.
+                    let (lo, hi) = children.key_range();
+                    let occupied = Aabb {
+                        min: self.cube(lo, children.depth()).min,
+                        max: self.cube(hi, children.depth()).max,
+                    };
+                    break (occupied, children);
+                }
+            }
+        };
+        Some(MapNode {
+            node,
+            is_leaf,
+            occupied,
+            children,
+        })
+    }
+
+    /// The cube of the node at `depth` whose lowest cell is `min_key`, world frame: its center
+    /// and half its edge, as the narrow phase sees a voxel.
+    fn cube(&self, min_key: Key, depth: u8) -> Aabb {
+        let center = self.grid.node_center(min_key, depth);
+        let half = Vector3::repeat(0.5 * self.grid.node_size(depth));
+        Aabb {
+            min: center - half,
+            max: center + half,
+        }
     }
 
     /// The voxel of an occupied leaf met by a search.
     pub fn voxel(&self, node: &MapNode) -> Voxel {
         let (log_odds, _) = self.tree.node(&node.node);
         Voxel {
-            center: node.center,
-            size: node.size,
+            center: self.grid.node_center(node.node.min_key, node.node.depth),
+            size: self.grid.node_size(node.node.depth),
             depth: node.node.depth,
             log_odds,
             min_key: node.node.min_key,
-        }
-    }
-
-    fn map_node(&self, node: NodeRef, is_leaf: bool) -> MapNode {
-        MapNode {
-            node,
-            center: self.grid.node_center(node.min_key, node.depth),
-            size: self.grid.node_size(node.depth),
-            is_leaf,
         }
     }
 

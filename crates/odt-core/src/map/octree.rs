@@ -114,6 +114,56 @@ fn child_min_key(min: Key, child: usize, half: u32) -> Key {
     ])
 }
 
+/// Bit i of `CHILDREN_AT_LOW[a]`: child i lies in the lower half of its parent along axis a.
+const CHILDREN_AT_LOW: [u8; 3] = [0b0101_0101, 0b0011_0011, 0b0000_1111];
+
+/// Some children of one inner node, as bits: bit i for child i (x is bit 0 of i, y bit 1, z
+/// bit 2).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Children {
+    /// The children chosen.
+    pub within: u8,
+    /// Those of them that are leaves.
+    pub leaves: u8,
+    block: u32,
+    depth: u8,
+    min_key: Key,
+    half: u32,
+}
+
+impl Children {
+    /// Child `i` (one of `within`'s bits).
+    pub fn node(&self, i: u32) -> NodeRef {
+        NodeRef {
+            slot: self.block + i,
+            min_key: child_min_key(self.min_key, i as usize, self.half),
+            depth: self.depth,
+        }
+    }
+
+    /// The children's depth.
+    pub fn depth(&self) -> u8 {
+        self.depth
+    }
+
+    /// The lowest and the highest of the chosen children's lowest cells, per axis (each is the
+    /// lowest cell of a child-sized cube).
+    pub fn key_range(&self) -> (Key, Key) {
+        let mut lo = self.min_key;
+        let mut hi = self.min_key;
+        for (a, low_children) in CHILDREN_AT_LOW.into_iter().enumerate() {
+            let half = self.half as u16;
+            if self.within & low_children == 0 {
+                lo.0[a] += half;
+            }
+            if self.within & !low_children != 0 {
+                hi.0[a] += half;
+            }
+        }
+        (lo, hi)
+    }
+}
+
 /// A node reached by walking down from the root: its slot, lowest cell and depth.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NodeRef {
@@ -621,25 +671,50 @@ impl Octree {
         1 << (TREE_DEPTH - node.depth)
     }
 
-    /// Calls `visit` with each existing child of an inner node, its value and whether it is a leaf.
-    pub fn for_each_child(&self, node: &NodeRef, mut visit: impl FnMut(NodeRef, f32, bool)) {
+    /// The children of an inner node whose value `is_chosen` and whose cells overlap `region`
+    /// (none for a leaf): one pass over the children's block, the region deciding per axis
+    /// which halves of the node it reaches.
+    pub fn children_within(
+        &self,
+        node: &NodeRef,
+        is_chosen: impl Fn(f32) -> bool,
+        region: &KeyBox,
+    ) -> Children {
         let block = self.nodes[node.slot as usize].children;
         if block == LEAF || block == ABSENT {
-            return;
+            return Children::default();
         }
         let half = 1u32 << (TREE_DEPTH - node.depth - 1);
-        for child in 0..8 {
-            let slot = block + child as u32;
-            let n = self.nodes[slot as usize];
-            if n.children != ABSENT {
-                let child = NodeRef {
-                    slot,
-                    min_key: child_min_key(node.min_key, child, half),
-                    depth: node.depth + 1,
-                };
-                visit(child, n.log_odds, n.children == LEAF);
+        let mut reached = u8::MAX;
+        for (a, low_children) in CHILDREN_AT_LOW.into_iter().enumerate() {
+            let lo = u32::from(node.min_key.0[a]);
+            let (region_lo, region_hi) = (u32::from(region.lo.0[a]), u32::from(region.hi.0[a]));
+            let low = lo <= region_hi && lo + half > region_lo;
+            let high = lo + half <= region_hi && lo + 2 * half > region_lo;
+            let mut halves = 0;
+            if low {
+                halves |= low_children;
             }
+            if high {
+                halves |= !low_children;
+            }
+            reached &= halves;
         }
+        let mut children = Children {
+            block,
+            depth: node.depth + 1,
+            min_key: node.min_key,
+            half,
+            ..Children::default()
+        };
+        for (i, n) in self.nodes.block(block as usize).iter().enumerate() {
+            let chosen = n.children != ABSENT && is_chosen(n.log_odds);
+            children.within |= u8::from(chosen) << i;
+            children.leaves |= u8::from(chosen && n.children == LEAF) << i;
+        }
+        children.within &= reached;
+        children.leaves &= reached;
+        children
     }
 
     /// Raises every inner node whose value is below one of its children's to their maximum, so
@@ -838,5 +913,86 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn children_within_a_region_are_those_whose_cells_overlap_it() {
+        let model = OccupancyModel::new(OccupancyParams::default()).expect("OctoMap's defaults");
+        let mut random = crate::random::SplitMix64(0x51ab);
+        // Scattered hits in a few hundred bricks around the tree's center, some whole.
+        let bricks: Vec<BrickUpdate> = (0..300)
+            .map(|i| {
+                let mut hit = [0u64; 8];
+                for word in &mut hit {
+                    *word = if i % 7 == 0 {
+                        u64::MAX
+                    } else {
+                        random.next() & random.next()
+                    };
+                }
+                BrickUpdate {
+                    code: (7u64 << 36) + (random.next() % 4096) * 9,
+                    miss: [0; 8],
+                    hit,
+                    hit_counts: None,
+                }
+            })
+            .collect();
+        let mut tree = Octree::new();
+        tree.apply_bricks(&model, &bricks);
+        let everything = KeyBox {
+            lo: Key([0; 3]),
+            hi: Key([u16::MAX; 3]),
+        };
+        let mut pending = vec![tree.root_node().expect("a tree with cells")];
+        let mut checked = 0;
+        while let Some(node) = pending.pop() {
+            let all = tree.children_within(&node, |_| true, &everything);
+            let cells = Octree::cells(&node);
+            for _ in 0..4 {
+                // A box around the node's, often cutting through it.
+                let mut lo = [0u16; 3];
+                let mut hi = [0u16; 3];
+                for a in 0..3 {
+                    let start = i64::from(node.min_key.0[a]) - i64::from(cells) / 2;
+                    let pick =
+                        |r: u64| (start + (r % (2 * u64::from(cells))) as i64).clamp(0, 65535);
+                    let (x, y) = (pick(random.next()), pick(random.next()));
+                    lo[a] = x.min(y) as u16;
+                    hi[a] = x.max(y) as u16;
+                }
+                let region = KeyBox {
+                    lo: Key(lo),
+                    hi: Key(hi),
+                };
+                let got = tree.children_within(&node, |_| true, &region);
+                let mut expected = 0u8;
+                let (mut low, mut high) = ([u16::MAX; 3], [0u16; 3]);
+                for i in 0..8 {
+                    if all.within >> i & 1 == 1 {
+                        let child = all.node(i);
+                        if region.overlaps(child.min_key, Octree::cells(&child)) {
+                            expected |= 1 << i;
+                            for a in 0..3 {
+                                low[a] = low[a].min(child.min_key.0[a]);
+                                high[a] = high[a].max(child.min_key.0[a]);
+                            }
+                        }
+                    }
+                }
+                assert_eq!(got.within, expected, "{node:?} in {region:?}");
+                assert_eq!(got.leaves, all.leaves & expected);
+                if expected != 0 {
+                    assert_eq!(got.key_range(), (Key(low), Key(high)));
+                }
+                checked += 1;
+            }
+            for i in 0..8 {
+                if all.within >> i & 1 == 1 && all.leaves >> i & 1 == 0 && pending.len() < 64 {
+                    pending.push(all.node(i));
+                }
+            }
+        }
+        assert!(checked > 200, "{checked} regions");
     }
 }

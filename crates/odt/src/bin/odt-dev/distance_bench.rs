@@ -197,8 +197,9 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                     scenario_config.name
                 )
             })?;
-            // Each cylinder alone (the others without a pose): its narrow-phase pairs and its time.
-            let alone: Vec<(usize, f64)> = (0..cylinders.len())
+            // Each cylinder alone (the others without a pose): its narrow-phase pairs, the nodes it
+            // opened and its time.
+            let alone: Vec<(usize, usize, f64)> = (0..cylinders.len())
                 .map(|i| {
                     let one: Vec<Option<PlacedCylinder>> = cylinders
                         .iter()
@@ -208,7 +209,8 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                     let runs: Vec<(DistanceReport, f64)> =
                         (0..reps).map(|_| timed(&search, &map, &one)).collect();
                     let times: Vec<f64> = runs.iter().map(|(_, t)| *t).collect();
-                    (runs[0].0.voxels_in_region, median(&times))
+                    let report = &runs[0].0;
+                    (report.voxels_in_region, report.nodes_opened, median(&times))
                 })
                 .collect();
             let (ms, mb) = (median(&t_search), median(&t_box));
@@ -226,14 +228,16 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                 "name": scenario_config.name,
                 "voxels_in_box": b.voxels_in_region,
                 "voxels_reached": s.voxels_in_region,
+                "nodes_opened": s.nodes_opened,
                 "t_search_ms": ms,
                 "t_bounding_box_ms": mb,
                 "t_search_p99_ms": percentile(&t_search, 0.99),
                 "t_bounding_box_p99_ms": percentile(&t_box, 0.99),
                 "box_misses": misses,
                 "cylinders": s.cylinders.iter().map(cylinder_json).collect::<Vec<_>>(),
-                "pairs_per_cylinder": alone.iter().map(|(pairs, _)| *pairs).collect::<Vec<_>>(),
-                "t_search_alone_ms": alone.iter().map(|(_, t)| *t).collect::<Vec<_>>(),
+                "pairs_per_cylinder": alone.iter().map(|a| a.0).collect::<Vec<_>>(),
+                "nodes_opened_per_cylinder": alone.iter().map(|a| a.1).collect::<Vec<_>>(),
+                "t_search_alone_ms": alone.iter().map(|a| a.2).collect::<Vec<_>>(),
             }));
         }
         let (mut t_search, mut t_box) = (Vec::new(), Vec::new());
