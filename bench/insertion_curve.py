@@ -14,13 +14,14 @@ OctoMap's walk takes one step per cell). Writes DIR/curve.json and DIR/insertion
 steps and against distinct cells, both logarithmic) and prints a Markdown table."""
 import argparse
 import json
-import math
 import pathlib
 import platform
 import subprocess
 import sys
 
 import numpy as np
+
+import svg_plot
 
 HERE = pathlib.Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -109,40 +110,15 @@ def main():
 
 def plot(rows, resolution, path):
     """Two log-log panels: seconds against walk steps, and against distinct cells, OctoMap and ODT."""
-    width, height = 760, 360
-    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif">',
-             f'<rect width="{width}" height="{height}" fill="white"/>',
-             f'<text x="20" y="20" font-size="13">Insertion of one depth cloud at {resolution:g} m (bus scenario), '
-             'seconds, log-log: OctoMap (red) and ODT (blue)</text>']
-    seconds = [r[k] for r in rows for k in ("octomap_s", "odt_s")]
-    y_lo, y_hi = math.floor(math.log10(min(seconds))), math.ceil(math.log10(max(seconds)))
+    parts = svg_plot.figure(760, 360, f"Insertion of one depth cloud at {resolution:g} m (bus scenario), "
+                                      "seconds, log-log: OctoMap (red) and ODT (blue)")
+    groups = (rows[:len(SIZES)], [r for r in rows if (r["width"], r["height"]) == (640, 480)])
     for i, (key, label) in enumerate((("steps", "walk steps (rays x their cells)"),
                                       ("cells", "distinct cells the rays touch"))):
-        left, top, w, h = 70 + i * 370, 50, 300, 250
-        xs = [r[key] for r in rows]
-        x_lo, x_hi = math.floor(math.log10(min(xs))), math.ceil(math.log10(max(xs)))
-        fx = lambda v: left + w * (math.log10(v) - x_lo) / (x_hi - x_lo)
-        fy = lambda v: top + h - h * (math.log10(v) - y_lo) / (y_hi - y_lo)
-        parts.append(f'<rect x="{left}" y="{top}" width="{w}" height="{h}" fill="none" stroke="#999"/>')
-        parts.append(f'<text x="{left + w / 2}" y="{top + h + 32}" font-size="12" text-anchor="middle">{label}</text>')
-        for e in range(x_lo, x_hi + 1):
-            parts.append(f'<text x="{fx(10 ** e):.1f}" y="{top + h + 15}" font-size="11" '
-                         f'text-anchor="middle">1e{e}</text>')
-        for e in range(y_lo, y_hi + 1):
-            parts.append(f'<text x="{left - 6}" y="{fy(10 ** e) + 4:.1f}" font-size="11" '
-                         f'text-anchor="end">1e{e} s</text>')
-        for series, colour in (("octomap_s", "#c0392b"), ("odt_s", "#2e64b5")):
-            for group in (rows[:len(SIZES)], [r for r in rows if (r["width"], r["height"]) == (640, 480)]):
-                group = sorted(group, key=lambda r: r[key])
-                line = " ".join(f"{fx(r[key]):.1f},{fy(r[series]):.1f}" for r in group)
-                dash = "" if group[0]["max_range"] == group[-1]["max_range"] else ' stroke-dasharray="4 3"'
-                parts.append(f'<polyline points="{line}" fill="none" stroke="{colour}" stroke-width="1.5"{dash}/>')
-                for r in group:
-                    parts.append(f'<circle cx="{fx(r[key]):.1f}" cy="{fy(r[series]):.1f}" r="3" fill="{colour}"/>')
-    parts.append(f'<text x="20" y="{height - 8}" font-size="11">solid: 20 k to 1.2 M points at 8 m; dashed: '
-                 '640 x 480 at 2 to 16 m max range</text>')
-    parts.append("</svg>")
-    path.write_text("\n".join(parts) + "\n")
+        lines = [([(r[key], r[series]) for r in group], colour, group[0]["max_range"] != group[-1]["max_range"])
+                 for series, colour in (("octomap_s", "#c0392b"), ("odt_s", "#2e64b5")) for group in groups]
+        svg_plot.log_panel(parts, (70 + i * 370, 50, 300, 250), label, "s", lines)
+    svg_plot.finish(parts, path, "solid: 20 k to 1.2 M points at 8 m; dashed: 640 x 480 at 2 to 16 m max range")
 
 
 if __name__ == "__main__":
