@@ -110,15 +110,15 @@ def main():
 
 def plot(rows, resolution, path):
     """Two log-log panels: seconds against walk steps, and against distinct cells, OctoMap and ODT."""
-    parts = svg_plot.figure(760, 360, f"Insertion of one depth cloud at {resolution:g} m (bus scenario), "
-                                      "seconds, log-log: OctoMap (red) and ODT (blue)")
+    figure = svg_plot.Figure(760, 360, f"Insertion of one depth cloud at {resolution:g} m (bus scenario), "
+                                       "seconds, log-log: OctoMap (red) and ODT (blue)")
     groups = (rows[:len(SIZES)], [r for r in rows if (r["width"], r["height"]) == (640, 480)])
     for i, (key, label) in enumerate((("steps", "walk steps (rays x their cells)"),
                                       ("cells", "distinct cells the rays touch"))):
         lines = [([(r[key], r[series]) for r in group], colour, group[0]["max_range"] != group[-1]["max_range"])
                  for series, colour in (("octomap_s", "#c0392b"), ("odt_s", "#2e64b5")) for group in groups]
-        svg_plot.log_panel(parts, (70 + i * 370, 50, 300, 250), label, "s", lines)
-    svg_plot.finish(parts, path, "solid: 20 k to 1.2 M points at 8 m; dashed: 640 x 480 at 2 to 16 m max range")
+        figure.log_panel((70 + i * 370, 50, 300, 250), label, "s", lines)
+    figure.write(path, "solid: 20 k to 1.2 M points at 8 m; dashed: 640 x 480 at 2 to 16 m max range")
 
 
 if __name__ == "__main__":

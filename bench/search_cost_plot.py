@@ -55,12 +55,11 @@ def main():
                          for k in ("pairs_per_cylinder", "nodes_opened_per_cylinder")]
                 print(f"| {res} | {c['name']} | {cells[0]} | {cells[1]} |")
     labels = ", ".join(f"{label} ({COLOURS[i % len(COLOURS)][0]})" for i, (label, _) in enumerate(runs))
-    parts = svg_plot.figure(760, 380, "Distances per configuration (medians over the configurations), "
-                                      "microseconds, log-log")
-    svg_plot.log_panel(parts, (80, 50, 290, 260), "resolution, m (paper's method: red, dashed)", "µs",
-                       by_resolution)
-    svg_plot.log_panel(parts, (450, 50, 290, 260), "margin d, m (solid 0.05 m, dashed 0.02 m)", "µs", by_margin)
-    svg_plot.finish(parts, pathlib.Path(args.out), f"the search: {labels}")
+    figure = svg_plot.Figure(760, 380, "Distances per configuration (medians over the configurations), "
+                                       "microseconds, log-log")
+    figure.log_panel((80, 50, 290, 260), "resolution, m (paper's method: red, dashed)", "µs", by_resolution)
+    figure.log_panel((450, 50, 290, 260), "margin d, m (solid 0.05 m, dashed 0.02 m)", "µs", by_margin)
+    figure.write(pathlib.Path(args.out), f"the search: {labels}")
 
 
 if __name__ == "__main__":

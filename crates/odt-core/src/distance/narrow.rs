@@ -238,11 +238,7 @@ impl NarrowCylinder {
         // The cap's plane on the box's side: where a cap lies almost parallel to a face (a base
         // over a floor, tilted by rounding), the projections barely turn from the vertical and
         // bound every box by the rim's lowest point; the plane bounds each by its own gap.
-        let normal = if (lo + hi).dot(a) < 0.0 { -a } else { *a };
-        let cap = Separation {
-            normal,
-            reach: normal.dot(&self.center) + h,
-        };
+        let cap = self.separation_along(if (lo + hi).dot(a) < 0.0 { -a } else { *a });
         let (by_projection, by_cap) = (projected.lower_bound(bounds), cap.lower_bound(bounds));
         if by_cap > by_projection {
             (by_cap.max(0.0), Some(cap))

@@ -159,7 +159,6 @@ fn nearest_one(
             limit: reach,
             inclusive: true,
         },
-        tie: 0.0,
         tied: f64::INFINITY,
     };
     let (lower, separation) = cylinder.lower_bound(&root.occupied);
@@ -221,11 +220,7 @@ fn nearest_one(
             work.reached += 1;
             if let Some(pair) = cylinder.pair(&voxel.center, voxel.size, cut.bound.limit, cut.bound)
             {
-                cut.bound = Bound {
-                    limit: pair.distance,
-                    inclusive: false,
-                };
-                cut.tie = TIE;
+                cut.found(pair.distance);
                 best = Some(Nearest { pair, voxel });
                 if pair.in_collision {
                     break;
@@ -238,7 +233,8 @@ fn nearest_one(
         map.occupied_children(&node, &region, |child| {
             // Without a direction to bound it by (near the start, where the node held the
             // cylinder), a child's own bound is computed at once: it would come first anyway.
-            let waiting = if separation.is_none() && best_separation.is_none() {
+            let (lower, refined, separation) = if separation.is_none() && best_separation.is_none()
+            {
                 let (lower, separation) = cylinder.lower_bound(&child.occupied);
                 (lower, true, separation)
             } else {
@@ -249,7 +245,6 @@ fn nearest_one(
                     .fold(0.0, f64::max);
                 (lower, false, None)
             };
-            let (lower, refined, separation) = waiting;
             if cut.admits(lower) {
                 frontier.push(
                     lower,
@@ -272,18 +267,26 @@ fn nearest_one(
 
 /// What a node's bound must beat to be opened.
 struct Cut {
-    /// The margin (inclusive) until a pair is found, then the best pair's distance.
+    /// The margin (inclusive) until a pair is found (`found`), then the best pair's distance
+    /// (exclusive): a bound must lie `TIE` below it.
     bound: Bound,
-    /// How far below the best pair's distance a bound must lie (0 until a pair is found).
-    tie: f64,
-    /// The least bound of the nodes dropped within `tie` of the best pair's distance.
+    /// The least bound of the nodes dropped within `TIE` of the best pair's distance.
     tied: f64,
 }
 
 impl Cut {
+    /// A pair at `distance` is the best so far.
+    fn found(&mut self, distance: f64) {
+        self.bound = Bound {
+            limit: distance,
+            inclusive: false,
+        };
+    }
+
     /// Whether a node with this lower bound is opened; one dropped as a tie is remembered.
     fn admits(&mut self, lower: f64) -> bool {
-        if self.bound.admits(lower + self.tie) {
+        let tie = if self.bound.inclusive { 0.0 } else { TIE };
+        if self.bound.admits(lower + tie) {
             return true;
         }
         if self.bound.admits(lower) {

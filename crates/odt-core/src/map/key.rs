@@ -11,7 +11,7 @@ const KEY_OFFSET: i64 = 32768;
 const KEY_COUNT: i64 = 65536;
 
 /// A cell at full depth, one 16-bit index per axis (x, y, z), as OctoMap's `OcTreeKey`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Key(pub [u16; 3]);
 
 impl Key {

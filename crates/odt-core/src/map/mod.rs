@@ -88,6 +88,15 @@ impl Aabb {
         }
     }
 
+    /// The cube of edge `size` centered on `center`.
+    pub fn cube(center: Point3<f64>, size: f64) -> Aabb {
+        let half = Vector3::repeat(size / 2.0);
+        Aabb {
+            min: center - half,
+            max: center + half,
+        }
+    }
+
     /// Whether `point` lies in the box, its faces included.
     pub fn contains(&self, point: &Point3<f64>) -> bool {
         (0..3).all(|a| self.min[a] <= point[a] && point[a] <= self.max[a])
@@ -112,11 +121,7 @@ pub struct Voxel {
 impl Voxel {
     /// The cube as a box, world frame.
     pub fn bounds(&self) -> Aabb {
-        let half = nalgebra::Vector3::repeat(self.size / 2.0);
-        Aabb {
-            min: self.center - half,
-            max: self.center + half,
-        }
+        Aabb::cube(self.center, self.size)
     }
 }
 
@@ -540,7 +545,7 @@ impl OccupancyMap {
         let children = &node.children;
         for_each_bit(children.within, |i| {
             let leaf = children.leaves & (1 << i) != 0;
-            if let Some(child) = self.search_node(children.node(i), leaf, region) {
+            if let Some(child) = self.search_node(children.node(&node.node, i), leaf, region) {
                 visit(child);
             }
         });
@@ -567,14 +572,14 @@ impl OccupancyMap {
                 0 => return None,
                 1 => {
                     let i = children.within.trailing_zeros();
-                    (node, is_leaf) = (children.node(i), children.leaves != 0);
+                    (node, is_leaf) = (children.node(&node, i), children.leaves != 0);
                 }
                 _ => {
                     // The union of the children's cubes, from their own centers and half edge.
-                    let (lo, hi) = children.key_range();
+                    let (lo, hi) = children.key_range(&node);
                     let occupied = Aabb {
-                        min: self.cube(lo, children.depth()).min,
-                        max: self.cube(hi, children.depth()).max,
+                        min: self.cube(lo, node.depth + 1).min,
+                        max: self.cube(hi, node.depth + 1).max,
                     };
                     break (occupied, children);
                 }
@@ -588,15 +593,13 @@ impl OccupancyMap {
         })
     }
 
-    /// The cube of the node at `depth` whose lowest cell is `min_key`, world frame: its center
-    /// and half its edge, as the narrow phase sees a voxel.
+    /// The cube of the node at `depth` whose lowest cell is `min_key`, world frame, as its
+    /// voxel's `bounds` (and the narrow phase) see it.
     fn cube(&self, min_key: Key, depth: u8) -> Aabb {
-        let center = self.grid.node_center(min_key, depth);
-        let half = Vector3::repeat(0.5 * self.grid.node_size(depth));
-        Aabb {
-            min: center - half,
-            max: center + half,
-        }
+        Aabb::cube(
+            self.grid.node_center(min_key, depth),
+            self.grid.node_size(depth),
+        )
     }
 
     /// The voxel of an occupied leaf met by a search.

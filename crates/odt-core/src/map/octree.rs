@@ -118,41 +118,33 @@ fn child_min_key(min: Key, child: usize, half: u32) -> Key {
 const CHILDREN_AT_LOW: [u8; 3] = [0b0101_0101, 0b0011_0011, 0b0000_1111];
 
 /// Some children of one inner node, as bits: bit i for child i (x is bit 0 of i, y bit 1, z
-/// bit 2).
+/// bit 2). The parent's `NodeRef` places them.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Children {
     /// The children chosen.
     pub within: u8,
     /// Those of them that are leaves.
     pub leaves: u8,
+    /// The slot of the parent's first child.
     block: u32,
-    depth: u8,
-    min_key: Key,
-    half: u32,
 }
 
 impl Children {
-    /// Child `i` (one of `within`'s bits).
-    pub fn node(&self, i: u32) -> NodeRef {
+    /// Child `i` (one of `within`'s bits) of `parent`.
+    pub fn node(&self, parent: &NodeRef, i: u32) -> NodeRef {
         NodeRef {
             slot: self.block + i,
-            min_key: child_min_key(self.min_key, i as usize, self.half),
-            depth: self.depth,
+            min_key: child_min_key(parent.min_key, i as usize, half_cells(parent)),
+            depth: parent.depth + 1,
         }
-    }
-
-    /// The children's depth.
-    pub fn depth(&self) -> u8 {
-        self.depth
     }
 
     /// The lowest and the highest of the chosen children's lowest cells, per axis (each is the
     /// lowest cell of a child-sized cube).
-    pub fn key_range(&self) -> (Key, Key) {
-        let mut lo = self.min_key;
-        let mut hi = self.min_key;
+    pub fn key_range(&self, parent: &NodeRef) -> (Key, Key) {
+        let (mut lo, mut hi) = (parent.min_key, parent.min_key);
+        let half = half_cells(parent) as u16;
         for (a, low_children) in CHILDREN_AT_LOW.into_iter().enumerate() {
-            let half = self.half as u16;
             if self.within & low_children == 0 {
                 lo.0[a] += half;
             }
@@ -162,6 +154,11 @@ impl Children {
         }
         (lo, hi)
     }
+}
+
+/// The cells along an edge of a child of an inner node.
+fn half_cells(parent: &NodeRef) -> u32 {
+    1 << (TREE_DEPTH - parent.depth - 1)
 }
 
 /// A node reached by walking down from the root: its slot, lowest cell and depth.
@@ -684,7 +681,7 @@ impl Octree {
         if block == LEAF || block == ABSENT {
             return Children::default();
         }
-        let half = 1u32 << (TREE_DEPTH - node.depth - 1);
+        let half = half_cells(node);
         let mut reached = u8::MAX;
         for (a, low_children) in CHILDREN_AT_LOW.into_iter().enumerate() {
             let lo = u32::from(node.min_key.0[a]);
@@ -702,9 +699,6 @@ impl Octree {
         }
         let mut children = Children {
             block,
-            depth: node.depth + 1,
-            min_key: node.min_key,
-            half,
             ..Children::default()
         };
         for (i, n) in self.nodes.block(block as usize).iter().enumerate() {
@@ -970,7 +964,7 @@ mod tests {
                 let (mut low, mut high) = ([u16::MAX; 3], [0u16; 3]);
                 for i in 0..8 {
                     if all.within >> i & 1 == 1 {
-                        let child = all.node(i);
+                        let child = all.node(&node, i);
                         if region.overlaps(child.min_key, Octree::cells(&child)) {
                             expected |= 1 << i;
                             for a in 0..3 {
@@ -983,13 +977,13 @@ mod tests {
                 assert_eq!(got.within, expected, "{node:?} in {region:?}");
                 assert_eq!(got.leaves, all.leaves & expected);
                 if expected != 0 {
-                    assert_eq!(got.key_range(), (Key(low), Key(high)));
+                    assert_eq!(got.key_range(&node), (Key(low), Key(high)));
                 }
                 checked += 1;
             }
             for i in 0..8 {
                 if all.within >> i & 1 == 1 && all.leaves >> i & 1 == 0 && pending.len() < 64 {
-                    pending.push(all.node(i));
+                    pending.push(all.node(&node, i));
                 }
             }
         }
