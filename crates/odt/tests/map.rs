@@ -358,3 +358,101 @@ fn an_occupied_leaf_is_structure_or_sensed_as_its_cells_are_and_a_pruned_mix_is_
     assert!(both >= 1, "the half-and-half block is one leaf of both");
     assert!(map.has_structure() && map.has_sensed());
 }
+
+/// Per occupied leaf (its lowest cell and depth): where its cells came from (structure, sensed).
+fn sources_of(map: &OccupancyMap) -> Vec<((Key, u8), bool, bool)> {
+    let mut sources = Vec::new();
+    map.for_each_occupied(None, |v| {
+        let s = map.voxel_sources(&v);
+        sources.push(((v.min_key, v.depth), s.structure, s.sensed));
+    });
+    sources
+}
+
+#[test]
+fn snapshots_keep_their_cells_while_the_map_goes_on_and_the_map_ends_as_if_never_copied() {
+    // Clouds from moving origins into one map with structure that rays may clear, a snapshot
+    // after each, handed back two clouds later as the node's threads do (one of them still held
+    // by a save), and a box cleared on the way; the same into a map never copied is the
+    // reference.
+    let params = OccupancyParams::default();
+    let mut map = OccupancyMap::new(0.05, params).unwrap();
+    let mut reference = OccupancyMap::new(0.05, params).unwrap();
+    for (target, seed) in [(&mut map, 8), (&mut reference, 8)] {
+        target.insert_hits(random_keys(&mut Lcg(seed), 3_000, 32750, 40), true);
+        target.set_protect_static(false);
+    }
+    let mut rng = Lcg(9);
+    let unit = |rng: &mut Lcg| rng.below(1 << 20) as f32 / (1 << 20) as f32;
+    let mut held = std::collections::VecDeque::new();
+    let mut saving = None;
+    for cloud in 0..12 {
+        let origin = Point3::new(unit(&mut rng) - 0.5, unit(&mut rng) - 0.5, unit(&mut rng));
+        let points: Vec<Point3<f32>> = (0..4_000)
+            .map(|_| {
+                let p = Point3::new(unit(&mut rng), unit(&mut rng), unit(&mut rng));
+                Point3::new(4.0 * p.x - 2.0, 4.0 * p.y - 2.0, 2.0 * p.z - 0.5)
+            })
+            .collect();
+        for target in [&mut map, &mut reference] {
+            target
+                .insert_point_cloud(&points, origin, Some(2.5))
+                .unwrap();
+            if cloud == 6 {
+                target.clear_box(&Aabb {
+                    min: Point3::new(-0.3, -0.3, -0.3),
+                    max: Point3::new(0.4, 0.2, 0.5),
+                });
+            }
+        }
+        let snapshot = std::sync::Arc::new(map.clone());
+        assert_eq!(
+            map.unshared_with(&snapshot).bytes,
+            0,
+            "a new snapshot shares everything"
+        );
+        let seen = (
+            cells_of(&snapshot),
+            sources_of(&snapshot),
+            snapshot.to_bytes(MapFormat::Full),
+        );
+        if cloud == 3 {
+            saving = Some((snapshot.clone(), seen.clone()));
+        }
+        held.push_back((snapshot, seen));
+        if held.len() > 2 {
+            let (old, seen) = held.pop_front().unwrap();
+            let now = (
+                cells_of(&old),
+                sources_of(&old),
+                old.to_bytes(MapFormat::Full),
+            );
+            assert!(now == seen, "the snapshot of cloud {} changed", cloud - 2);
+            map.reclaim(old);
+        }
+        assert_eq!(
+            map.to_bytes(MapFormat::Full),
+            reference.to_bytes(MapFormat::Full)
+        );
+        assert_eq!(cells_of(&map), cells_of(&reference));
+        assert_eq!(sources_of(&map), sources_of(&reference));
+        if cloud == 5 {
+            // Rays unmarked structure that is still occupied (before the box is cleared), so
+            // the static cells were written while shared.
+            let (_, (_, at_3, _)) = saving.as_ref().unwrap();
+            let structure: std::collections::HashSet<(Key, u8)> =
+                at_3.iter().filter(|s| s.1).map(|s| s.0).collect();
+            assert!(sources_of(&map)
+                .iter()
+                .any(|(leaf, is_structure, _)| structure.contains(leaf) && !is_structure));
+        }
+    }
+    let (saved, seen) = saving.unwrap();
+    let now = (
+        cells_of(&saved),
+        sources_of(&saved),
+        saved.to_bytes(MapFormat::Full),
+    );
+    assert!(now == seen, "the snapshot a save held changed");
+    assert_pruned(&map);
+}

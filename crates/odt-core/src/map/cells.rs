@@ -92,29 +92,12 @@ fn to_morton_order(mask: &BrickMask) -> BrickMask {
 }
 
 /// `N` layers of cell bits over the same bricks, hashed by brick.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub(crate) struct BrickMap<const N: usize> {
     index: FxHashMap<u64, u32>,
     bricks: Vec<(u64, [BrickMask; N])>,
     /// The brick of the last insertion: consecutive cells of a ray mostly share one.
     last: Option<(u64, u32)>,
-}
-
-// By hand for clone_from: a copy into an existing map reuses its memory.
-impl<const N: usize> Clone for BrickMap<N> {
-    fn clone(&self) -> Self {
-        Self {
-            index: self.index.clone(),
-            bricks: self.bricks.clone(),
-            last: self.last,
-        }
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        self.index.clone_from(&source.index);
-        self.bricks.clone_from(&source.bricks);
-        self.last = source.last;
-    }
 }
 
 impl<const N: usize> BrickMap<N> {
@@ -237,6 +220,23 @@ impl<const N: usize> BrickMap<N> {
         }
     }
 
+    /// Whether a cell is set both in `layer` and in layer `other_layer` of `other`.
+    pub fn shares_cells<const M: usize>(
+        &self,
+        layer: usize,
+        other: &BrickMap<M>,
+        other_layer: usize,
+    ) -> bool {
+        self.bricks().any(|(id, masks)| {
+            other.masks(id).is_some_and(|theirs| {
+                masks[layer]
+                    .iter()
+                    .zip(&theirs[other_layer])
+                    .any(|(a, b)| a & b != 0)
+            })
+        })
+    }
+
     /// Clears in `layer` every cell set in layer `other_layer` of `other` (of `self` when
     /// `other` is `None`), returning how many were cleared.
     pub fn subtract<const M: usize>(
@@ -293,10 +293,6 @@ impl<const N: usize> BrickMap<N> {
     pub fn bytes_allocated(&self) -> usize {
         self.bricks.capacity() * std::mem::size_of::<(u64, [BrickMask; N])>()
             + self.index.capacity() * (std::mem::size_of::<(u64, u32)>() + 1)
-    }
-
-    pub fn clear(&mut self) {
-        *self = Self::new();
     }
 
     /// Keeps only the cells for which `keep` is true (a box being cleared, say).

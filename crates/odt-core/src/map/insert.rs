@@ -2,6 +2,8 @@
 //! maxrange, lazy_eval = false, discretize = false)`: ray casting on all cores into bit sets,
 //! then one sorted batch update of the tree.
 
+use std::sync::Arc;
+
 use nalgebra::Point3;
 
 use super::cells::BrickMap;
@@ -90,15 +92,21 @@ impl OccupancyMap {
         cells.subtract::<2>(FREE, None, HIT);
         if self.protect_static && !self.static_cells.is_empty() {
             report.static_cells_kept =
-                cells.subtract(FREE, Some((&self.static_cells, super::PROTECTED)), 0);
+                cells.subtract(FREE, Some((&*self.static_cells, super::PROTECTED)), 0);
         }
         // Structure a ray passed through is no longer known to be structure: should it be
         // occupied still or again, a sensor says so: the map then holds cells of a sensor's.
-        if !self.static_cells.is_empty() {
-            let unmarked = self
-                .static_cells
-                .subtract(super::STRUCTURE, Some((&cells, FREE)), 0);
-            self.sensed |= unmarked > 0;
+        // (Only then written to: a write copies the static cells a snapshot shares.)
+        if self
+            .static_cells
+            .shares_cells(super::STRUCTURE, &cells, FREE)
+        {
+            Arc::make_mut(&mut self.static_cells).subtract(
+                super::STRUCTURE,
+                Some((&cells, FREE)),
+                0,
+            );
+            self.sensed = true;
         }
         report.free_cells = cells.count(FREE);
         report.occupied_cells = cells.count(HIT);

@@ -5,6 +5,7 @@
 mod cad;
 mod cells;
 mod cores;
+mod cow;
 mod files;
 mod filter;
 mod insert;
@@ -14,6 +15,7 @@ mod octree;
 mod ray;
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use nalgebra::{Point3, Vector3};
 use thiserror::Error;
@@ -214,8 +216,20 @@ pub struct MapStats {
     pub bytes_allocated: usize,
 }
 
-/// The occupancy map.
-#[derive(Debug)]
+/// What a map no longer shares with an earlier copy of it: the memory a snapshot costs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Unshared {
+    /// Tree node slots whose contents changed since the copy, new ones included.
+    pub nodes_changed: usize,
+    /// Bytes of node storage and static cells held apart from the copy's.
+    pub bytes: usize,
+    /// Bytes the changed nodes themselves take.
+    pub bytes_of_changed_nodes: usize,
+}
+
+/// The occupancy map. A clone shares the tree's node blocks and the static cells with the
+/// original, each copied where either side writes to it: a snapshot costs what changes after it.
+#[derive(Clone, Debug)]
 pub struct OccupancyMap {
     grid: Grid,
     model: OccupancyModel,
@@ -223,39 +237,13 @@ pub struct OccupancyMap {
     /// Static cells by layer: [`PROTECTED`] ones sensor rays never clear while
     /// `protect_static` holds (CAD with `map.static_cad`); [`STRUCTURE`] ones are configured
     /// structure (CAD models, `map.file`), not a sensor's, until a ray contradicts them.
-    static_cells: BrickMap<2>,
+    static_cells: Arc<BrickMap<2>>,
     protect_static: bool,
     /// Sensors have put occupied cells in, or a ray has unmarked structure (a map without needs
     /// no search for sensed obstacles, and none of its occupied cells is sensed).
     sensed: bool,
     /// Threads an insertion may use (the node leaves cores to the distances).
     insert_threads: usize,
-}
-
-// By hand for clone_from: the node copies its map after every cloud into the memory of the copy
-// before last, without allocating (or freeing) tens of megabytes each time.
-impl Clone for OccupancyMap {
-    fn clone(&self) -> Self {
-        Self {
-            grid: self.grid,
-            model: self.model,
-            tree: self.tree.clone(),
-            static_cells: self.static_cells.clone(),
-            protect_static: self.protect_static,
-            sensed: self.sensed,
-            insert_threads: self.insert_threads,
-        }
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        self.grid = source.grid;
-        self.model = source.model;
-        self.tree.clone_from(&source.tree);
-        self.static_cells.clone_from(&source.static_cells);
-        self.protect_static = source.protect_static;
-        self.sensed = source.sensed;
-        self.insert_threads = source.insert_threads;
-    }
 }
 
 impl OccupancyMap {
@@ -270,7 +258,7 @@ impl OccupancyMap {
             grid: Grid::new(resolution),
             model: OccupancyModel::new(params)?,
             tree: Octree::new(),
-            static_cells: BrickMap::new(),
+            static_cells: Arc::default(),
             protect_static: true,
             sensed: false,
             insert_threads: cores::cores(),
@@ -423,6 +411,7 @@ impl OccupancyMap {
             Source::Structure { protected: false } => &[STRUCTURE],
         };
         if !layers.is_empty() {
+            let static_cells = Arc::make_mut(&mut self.static_cells);
             for update in &updates {
                 for (word, &bits) in update.hit.iter().enumerate() {
                     let mut bits = bits;
@@ -431,7 +420,7 @@ impl OccupancyMap {
                         bits &= bits - 1;
                         let key = Key::from_morton(update.code << 9 | cell);
                         for &layer in layers {
-                            self.static_cells.insert(layer, key);
+                            static_cells.insert(layer, key);
                         }
                     }
                 }
@@ -451,8 +440,9 @@ impl OccupancyMap {
         self.for_each_occupied(None, |v| {
             cells.extend(Key::cube(v.min_key, 1 << (TREE_DEPTH - v.depth), 1));
         });
+        let static_cells = Arc::make_mut(&mut self.static_cells);
         for key in cells {
-            self.static_cells.insert(STRUCTURE, key);
+            static_cells.insert(STRUCTURE, key);
         }
     }
 
@@ -688,13 +678,40 @@ impl OccupancyMap {
         };
         self.tree.clear_region(&keys);
         let inside = |k: Key| (0..3).all(|a| keys.lo.0[a] <= k.0[a] && k.0[a] <= keys.hi.0[a]);
-        self.static_cells.retain_cells(|k| !inside(k));
+        if !self.static_cells.is_empty() {
+            Arc::make_mut(&mut self.static_cells).retain_cells(|k| !inside(k));
+        }
+    }
+
+    /// Keeps the node storage of `old`, a snapshot of this map that is no longer read, that
+    /// nothing else holds: the next updates copy shared nodes into it instead of allocating. A
+    /// snapshot still held elsewhere (a save in flight) is only released.
+    pub fn reclaim(&mut self, old: Arc<OccupancyMap>) {
+        if let Ok(old) = Arc::try_unwrap(old) {
+            self.tree.reclaim(old.tree);
+        }
+    }
+
+    /// What this map no longer shares with `earlier`, a copy of it (or of a map it was copied
+    /// from) taken before the updates since.
+    pub fn unshared_with(&self, earlier: &OccupancyMap) -> Unshared {
+        let static_bytes = if Arc::ptr_eq(&self.static_cells, &earlier.static_cells) {
+            0
+        } else {
+            self.static_cells.bytes_used()
+        };
+        let nodes_changed = self.tree.nodes_changed_since(&earlier.tree);
+        Unshared {
+            nodes_changed,
+            bytes: self.tree.bytes_not_shared_with(&earlier.tree) + static_bytes,
+            bytes_of_changed_nodes: nodes_changed * octree::NODE_BYTES,
+        }
     }
 
     /// Forgets everything: unknown everywhere, no static cells.
     pub fn reset(&mut self) {
         self.tree.clear();
-        self.static_cells.clear();
+        self.static_cells = Arc::default();
         self.sensed = false;
     }
 

@@ -2,6 +2,7 @@
 //! eight identical leaf children pruned into their parent) in a flat arena of 8-byte nodes whose
 //! children are allocated eight at a time.
 
+use super::cow::CowVec;
 use super::key::{Key, TREE_DEPTH};
 use super::occupancy::OccupancyModel;
 
@@ -18,6 +19,9 @@ struct Node {
     /// Index of the first of the eight child slots, or `LEAF` or `ABSENT`.
     children: u32,
 }
+
+/// Bytes a node takes.
+pub const NODE_BYTES: usize = std::mem::size_of::<Node>();
 
 const ABSENT_NODE: Node = Node {
     log_odds: 0.0,
@@ -174,21 +178,16 @@ pub struct NodeRef {
 #[repr(C, align(64))]
 struct Block([Node; 8]);
 
+/// Blocks per copy-on-write chunk: the first write to a chunk after a snapshot copies its 1 KiB.
+/// (Measured on the bus scenario's clouds: 8 blocks take twice the snapshot's time and the
+/// reclaim's; 128 copy more where only part of a map changes.)
+const CHUNK_BLOCKS: usize = 16;
+
 /// The node slots, eight to a block; slot `s` is entry `s % 8` of block `s / 8`. The root is
-/// slot 0, alone in block 0, so that every block of children starts a cache line.
-#[derive(Debug)]
-struct Arena(Vec<Block>);
-
-// By hand for clone_from: a copy into an existing arena reuses its memory.
-impl Clone for Arena {
-    fn clone(&self) -> Self {
-        Self(self.0.clone())
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        self.0.clone_from(&source.0);
-    }
-}
+/// slot 0, alone in block 0, so that every block of children starts a cache line. A clone
+/// shares the blocks until either side writes to them.
+#[derive(Clone, Debug)]
+struct Arena(CowVec<Block, CHUNK_BLOCKS>);
 
 impl std::ops::Index<usize> for Arena {
     type Output = Node;
@@ -205,6 +204,12 @@ impl std::ops::IndexMut<usize> for Arena {
 }
 
 impl Arena {
+    fn new() -> Self {
+        let mut blocks = CowVec::new();
+        blocks.push(Block([ABSENT_NODE; 8]));
+        Self(blocks)
+    }
+
     /// The eight nodes of the block whose first slot is `first`.
     fn block(&self, first: usize) -> &[Node; 8] {
         &self.0[first / 8].0
@@ -215,25 +220,12 @@ impl Arena {
     }
 }
 
-/// The octree itself; the map wraps it with its grid and occupancy model.
-#[derive(Debug)]
+/// The octree itself; the map wraps it with its grid and occupancy model. A clone shares the
+/// node blocks, copy-on-write.
+#[derive(Clone, Debug)]
 pub struct Octree {
     nodes: Arena,
     free_blocks: Vec<u32>,
-}
-
-impl Clone for Octree {
-    fn clone(&self) -> Self {
-        Self {
-            nodes: self.nodes.clone(),
-            free_blocks: self.free_blocks.clone(),
-        }
-    }
-
-    fn clone_from(&mut self, source: &Self) {
-        self.nodes.clone_from(&source.nodes);
-        self.free_blocks.clone_from(&source.free_blocks);
-    }
 }
 
 impl Default for Octree {
@@ -245,7 +237,7 @@ impl Default for Octree {
 impl Octree {
     pub fn new() -> Self {
         Self {
-            nodes: Arena(vec![Block([ABSENT_NODE; 8])]),
+            nodes: Arena::new(),
             free_blocks: Vec::new(),
         }
     }
@@ -639,13 +631,32 @@ impl Octree {
     /// Bytes of node storage in use: the root and every live block of eight children.
     pub fn bytes_used(&self) -> usize {
         let blocks = self.nodes.0.len() - 1 - self.free_blocks.len();
-        (1 + 8 * blocks) * std::mem::size_of::<Node>()
+        (1 + 8 * blocks) * NODE_BYTES
     }
 
     /// Bytes the tree has allocated (including freed blocks kept for reuse and spare capacity).
     pub fn bytes_allocated(&self) -> usize {
-        self.nodes.0.capacity() * std::mem::size_of::<Block>()
-            + self.free_blocks.capacity() * std::mem::size_of::<u32>()
+        self.nodes.0.bytes_allocated() + self.free_blocks.capacity() * std::mem::size_of::<u32>()
+    }
+
+    /// Keeps the blocks of `old` (a copy no longer read) that nothing else holds, for the
+    /// next writes' copies.
+    pub fn reclaim(&mut self, old: Octree) {
+        self.nodes.0.reclaim(old.nodes.0);
+    }
+
+    /// Bytes of node storage this tree does not share with `earlier`, a copy of it or of a tree
+    /// it was copied from: what the writes since the copy cost.
+    pub fn bytes_not_shared_with(&self, earlier: &Octree) -> usize {
+        self.nodes.0.bytes_not_shared_with(&earlier.nodes.0)
+    }
+
+    /// Node slots whose contents differ from `earlier`'s (a copy, as above), new ones included.
+    pub fn nodes_changed_since(&self, earlier: &Octree) -> usize {
+        let before = 8 * earlier.nodes.0.len();
+        (0..8 * self.nodes.0.len())
+            .filter(|&slot| slot >= before || self.nodes[slot] != earlier.nodes[slot])
+            .count()
     }
 
     /// The root, when the tree has one.
@@ -806,13 +817,17 @@ impl Octree {
             return;
         }
         let block = block as usize;
-        self.nodes[slot as usize].log_odds = self
+        let max = self
             .nodes
             .block(block)
             .iter()
             .filter(|c| c.children != ABSENT)
             .map(|c| c.log_odds)
             .fold(-f32::MAX, f32::max);
+        // Written only if it changes: a write copies the block a snapshot shares.
+        if max.to_bits() != self.nodes[slot as usize].log_odds.to_bits() {
+            self.nodes[slot as usize].log_odds = max;
+        }
     }
 }
 

@@ -459,16 +459,15 @@ impl<C: DepthCloud> MapUpdater<C> {
         Some(outcome)
     }
 
-    /// A copy of the map to hand to the tracker, made in the memory of `spare` where given (a
-    /// map the tracker no longer shows).
-    pub fn snapshot(&self, spare: Option<OccupancyMap>) -> OccupancyMap {
-        match spare {
-            Some(mut copy) => {
-                copy.clone_from(&self.map);
-                copy
-            }
-            None => self.map.clone(),
-        }
+    /// A copy of the map to hand to the tracker: it shares the map's storage, and the next
+    /// clouds copy only the parts they write to.
+    pub fn snapshot(&self) -> OccupancyMap {
+        self.map.clone()
+    }
+
+    /// Takes back a snapshot the tracker no longer shows (see [`OccupancyMap::reclaim`]).
+    pub fn reclaim(&mut self, old: std::sync::Arc<OccupancyMap>) {
+        self.map.reclaim(old);
     }
 }
 

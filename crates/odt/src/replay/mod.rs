@@ -249,9 +249,11 @@ impl Replayer {
             }) => {
                 self.clouds.integrated += 1;
                 self.clouds.degenerate_rays += degenerate_rays as u64;
-                let map = Arc::new(self.updater.snapshot(None));
+                let map = Arc::new(self.updater.snapshot());
                 // As the node does: the new map is answered with the last joint state.
-                if let (_, Some(mut distances)) = self.tracker.map_changed(map, now) {
+                let (replaced, answer) = self.tracker.map_changed(map, now);
+                self.updater.reclaim(replaced);
+                if let Some(mut distances) = answer {
                     self.tracker.judge(&mut distances, now);
                     let time_ns = now.steady_ns.max(distances.stamp_ns);
                     samples.push(Sample { time_ns, distances });

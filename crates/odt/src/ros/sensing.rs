@@ -195,7 +195,7 @@ impl Sensing {
                             }
                             state.voxels_due = true;
                             let update = MapUpdate {
-                                map: Arc::new(self.snapshot()),
+                                map: Arc::new(self.updater.snapshot()),
                                 generation: state.generation,
                                 cloud_arrived_ns: arrived_ns,
                             };
@@ -225,19 +225,12 @@ impl Sensing {
     }
 
     fn integrate(&mut self, now: Now) -> Option<Integration> {
-        self.updater.integrate(now, &*self.joints, false)
-    }
-
-    /// A copy of the map, made in the memory of a map the loop gave back where there is one.
-    fn snapshot(&self) -> OccupancyMap {
-        let mut spare = None;
+        // The maps the loop gave back go first: the blocks only they still hold take this
+        // cloud's copies (and are freed here, not on the distances' thread).
         while let Ok(old) = self.recycled.try_recv() {
-            // Still shared (a save in flight): dropped when that ends; else reused once.
-            if let Ok(map) = Arc::try_unwrap(old) {
-                spare = Some(map);
-            }
+            self.updater.reclaim(old);
         }
-        self.updater.snapshot(spare)
+        self.updater.integrate(now, &*self.joints, false)
     }
 
     /// A message of /tf or /tf_static, or why it could not be decoded; true if it brought

@@ -12,6 +12,7 @@ use odt::cli::args::ParamsArgs;
 mod distance_bench;
 mod map_bench;
 mod scenario;
+mod snapshot_bench;
 mod stats;
 
 /// ODT's developer tools.
@@ -63,6 +64,22 @@ enum Command {
         /// Repetitions of each measurement.
         #[arg(long, default_value_t = 5)]
         reps: usize,
+        /// Also write all results to this JSON file.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+    },
+    /// Time what handing each new map to the distances costs, cloud after cloud, as the node's
+    /// threads do it (the scenario's cloud, shifted for each integration); one JSON line per
+    /// resolution.
+    SnapshotBench {
+        #[command(flatten)]
+        input: ScenarioArgs,
+        /// Clouds integrated one after another into one map.
+        #[arg(long, default_value_t = 30)]
+        clouds: usize,
+        /// The sensor's max range, m (default: the scenario's).
+        #[arg(long, value_name = "M")]
+        max_range: Option<f64>,
         /// Also write all results to this JSON file.
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
@@ -122,6 +139,21 @@ fn run(command: Command) -> Result<()> {
                 scenario: &input.scenario,
                 resolutions: input.resolutions,
                 reps,
+                json: json.as_deref(),
+            },
+        ),
+        Command::SnapshotBench {
+            input,
+            clouds,
+            max_range,
+            json,
+        } => snapshot_bench::bench(
+            &input.params.load()?,
+            &snapshot_bench::SnapshotRequest {
+                scenario: &input.scenario,
+                resolutions: input.resolutions,
+                clouds,
+                max_range,
                 json: json.as_deref(),
             },
         ),
