@@ -384,7 +384,8 @@ fn snapshots_keep_their_cells_while_the_map_goes_on_and_the_map_ends_as_if_never
     }
     let mut rng = Lcg(9);
     let unit = |rng: &mut Lcg| rng.below(1 << 20) as f32 / (1 << 20) as f32;
-    let mut held = std::collections::VecDeque::new();
+    let mut held: std::collections::VecDeque<(std::sync::Arc<OccupancyMap>, _)> =
+        std::collections::VecDeque::new();
     let mut saving = None;
     for cloud in 0..12 {
         let origin = Point3::new(unit(&mut rng) - 0.5, unit(&mut rng) - 0.5, unit(&mut rng));
@@ -405,11 +406,26 @@ fn snapshots_keep_their_cells_while_the_map_goes_on_and_the_map_ends_as_if_never
                 });
             }
         }
-        let snapshot = std::sync::Arc::new(map.clone());
+        let snapshot = std::sync::Arc::new(map.snapshot());
+        if let Some((last, _)) = held.back() {
+            // What the cloud wrote, in whole chunks.
+            let unshared = snapshot.unshared_with(last);
+            assert!(
+                unshared.bytes >= unshared.bytes_of_changed_nodes,
+                "{unshared:?}"
+            );
+            assert!(unshared.nodes_changed > 0);
+        }
+        let bytes = snapshot.to_bytes(MapFormat::Full);
+        assert!(
+            bytes == map.to_bytes(MapFormat::Full),
+            "the snapshot is the map as it is"
+        );
+        let again = map.snapshot();
         assert_eq!(
-            map.unshared_with(&snapshot).bytes,
+            again.unshared_with(&snapshot).bytes,
             0,
-            "a new snapshot shares everything"
+            "nothing changed since"
         );
         let seen = (
             cells_of(&snapshot),
@@ -430,10 +446,7 @@ fn snapshots_keep_their_cells_while_the_map_goes_on_and_the_map_ends_as_if_never
             assert!(now == seen, "the snapshot of cloud {} changed", cloud - 2);
             map.reclaim(old);
         }
-        assert_eq!(
-            map.to_bytes(MapFormat::Full),
-            reference.to_bytes(MapFormat::Full)
-        );
+        assert!(map.to_bytes(MapFormat::Full) == reference.to_bytes(MapFormat::Full));
         assert_eq!(cells_of(&map), cells_of(&reference));
         assert_eq!(sources_of(&map), sources_of(&reference));
         if cloud == 5 {

@@ -216,19 +216,19 @@ pub struct MapStats {
     pub bytes_allocated: usize,
 }
 
-/// What a map no longer shares with an earlier copy of it: the memory a snapshot costs.
+/// What a snapshot of a map does not share with an earlier one: the memory a snapshot costs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Unshared {
-    /// Tree node slots whose contents changed since the copy, new ones included.
+    /// Tree node slots whose contents changed in between, new ones included.
     pub nodes_changed: usize,
-    /// Bytes of node storage and static cells held apart from the copy's.
+    /// Bytes of node storage and static cells held apart from the earlier snapshot's.
     pub bytes: usize,
     /// Bytes the changed nodes themselves take.
     pub bytes_of_changed_nodes: usize,
 }
 
-/// The occupancy map. A clone shares the tree's node blocks and the static cells with the
-/// original, each copied where either side writes to it: a snapshot costs what changes after it.
+/// The occupancy map. A [snapshot](Self::snapshot) shares the tree's nodes with the snapshots
+/// before it where they did not change, and the static cells with the map until they change.
 #[derive(Clone, Debug)]
 pub struct OccupancyMap {
     grid: Grid,
@@ -683,8 +683,19 @@ impl OccupancyMap {
         }
     }
 
+    /// The map as it is now, for readers while this one goes on being updated: the tree's nodes
+    /// written since the last snapshot are published anew, in chunks of 128 nodes, the others
+    /// shared with it. Updating a snapshot makes it a map of its own (a copy, once).
+    pub fn snapshot(&mut self) -> OccupancyMap {
+        OccupancyMap {
+            tree: self.tree.publish(),
+            static_cells: self.static_cells.clone(),
+            ..*self
+        }
+    }
+
     /// Keeps the node storage of `old`, a snapshot of this map that is no longer read, that
-    /// nothing else holds: the next updates copy shared nodes into it instead of allocating. A
+    /// nothing else holds: the next snapshots are published into it instead of allocating. A
     /// snapshot still held elsewhere (a save in flight) is only released.
     pub fn reclaim(&mut self, old: Arc<OccupancyMap>) {
         if let Ok(old) = Arc::try_unwrap(old) {
@@ -692,8 +703,7 @@ impl OccupancyMap {
         }
     }
 
-    /// What this map no longer shares with `earlier`, a copy of it (or of a map it was copied
-    /// from) taken before the updates since.
+    /// What this snapshot does not share with `earlier`, an earlier snapshot of the same map.
     pub fn unshared_with(&self, earlier: &OccupancyMap) -> Unshared {
         let static_bytes = if Arc::ptr_eq(&self.static_cells, &earlier.static_cells) {
             0

@@ -2,7 +2,7 @@
 //! eight identical leaf children pruned into their parent) in a flat arena of 8-byte nodes whose
 //! children are allocated eight at a time.
 
-use super::cow::CowVec;
+use super::cow::SharedVec;
 use super::key::{Key, TREE_DEPTH};
 use super::occupancy::OccupancyModel;
 
@@ -178,16 +178,16 @@ pub struct NodeRef {
 #[repr(C, align(64))]
 struct Block([Node; 8]);
 
-/// Blocks per copy-on-write chunk: the first write to a chunk after a snapshot copies its 1 KiB.
-/// (Measured on the bus scenario's clouds: 8 blocks take twice the snapshot's time and the
-/// reclaim's; 128 copy more where only part of a map changes.)
-const CHUNK_BLOCKS: usize = 16;
+/// Blocks per published chunk (4 KiB): a chunk written to since the last snapshot is published
+/// anew. On the bus scenario's clouds, 16 blocks cost up to 1.3x the snapshot's time and 3x the
+/// reclaim's, for 9-23% less memory.
+const CHUNK_BLOCKS: usize = 64;
 
 /// The node slots, eight to a block; slot `s` is entry `s % 8` of block `s / 8`. The root is
-/// slot 0, alone in block 0, so that every block of children starts a cache line. A clone
-/// shares the blocks until either side writes to them.
+/// slot 0, alone in block 0, so that every block of children starts a cache line. Published,
+/// the blocks are shared with the snapshots before and after.
 #[derive(Clone, Debug)]
-struct Arena(CowVec<Block, CHUNK_BLOCKS>);
+struct Arena(SharedVec<Block, CHUNK_BLOCKS>);
 
 impl std::ops::Index<usize> for Arena {
     type Output = Node;
@@ -205,7 +205,7 @@ impl std::ops::IndexMut<usize> for Arena {
 
 impl Arena {
     fn new() -> Self {
-        let mut blocks = CowVec::new();
+        let mut blocks = SharedVec::new();
         blocks.push(Block([ABSENT_NODE; 8]));
         Self(blocks)
     }
@@ -220,8 +220,7 @@ impl Arena {
     }
 }
 
-/// The octree itself; the map wraps it with its grid and occupancy model. A clone shares the
-/// node blocks, copy-on-write.
+/// The octree itself; the map wraps it with its grid and occupancy model.
 #[derive(Clone, Debug)]
 pub struct Octree {
     nodes: Arena,
@@ -639,19 +638,28 @@ impl Octree {
         self.nodes.0.bytes_allocated() + self.free_blocks.capacity() * std::mem::size_of::<u32>()
     }
 
-    /// Keeps the blocks of `old` (a copy no longer read) that nothing else holds, for the
-    /// next writes' copies.
+    /// A snapshot: the tree as it is, its blocks shared with the snapshots before and after
+    /// where they did not change in between.
+    pub fn publish(&mut self) -> Octree {
+        Octree {
+            nodes: Arena(self.nodes.0.publish()),
+            free_blocks: self.free_blocks.clone(),
+        }
+    }
+
+    /// Keeps the blocks of `old` (a snapshot no longer read) that nothing else holds, for the
+    /// next snapshots.
     pub fn reclaim(&mut self, old: Octree) {
         self.nodes.0.reclaim(old.nodes.0);
     }
 
-    /// Bytes of node storage this tree does not share with `earlier`, a copy of it or of a tree
-    /// it was copied from: what the writes since the copy cost.
+    /// Bytes of node storage this snapshot does not share with `earlier`, a snapshot of the same
+    /// tree: what the writes between them cost.
     pub fn bytes_not_shared_with(&self, earlier: &Octree) -> usize {
         self.nodes.0.bytes_not_shared_with(&earlier.nodes.0)
     }
 
-    /// Node slots whose contents differ from `earlier`'s (a copy, as above), new ones included.
+    /// Node slots whose contents differ from `earlier`'s (as above), new ones included.
     pub fn nodes_changed_since(&self, earlier: &Octree) -> usize {
         let before = 8 * earlier.nodes.0.len();
         (0..8 * self.nodes.0.len())

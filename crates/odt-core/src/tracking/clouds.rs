@@ -459,10 +459,9 @@ impl<C: DepthCloud> MapUpdater<C> {
         Some(outcome)
     }
 
-    /// A copy of the map to hand to the tracker: it shares the map's storage, and the next
-    /// clouds copy only the parts they write to.
-    pub fn snapshot(&self) -> OccupancyMap {
-        self.map.clone()
+    /// A snapshot of the map to hand to the tracker (see [`OccupancyMap::snapshot`]).
+    pub fn snapshot(&mut self) -> OccupancyMap {
+        self.map.snapshot()
     }
 
     /// Takes back a snapshot the tracker no longer shows (see [`OccupancyMap::reclaim`]).

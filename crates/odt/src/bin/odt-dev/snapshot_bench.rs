@@ -60,7 +60,7 @@ pub fn bench(config: &Config, request: &SnapshotRequest) -> Result<()> {
         map.insert_point_hits(&cad, false);
         let mut tracker = Tracker::new(
             robot.clone(),
-            map.clone(),
+            map.snapshot(),
             &config.map,
             config.distance,
             config.node.joint_state_timeout,
@@ -87,7 +87,7 @@ pub fn bench(config: &Config, request: &SnapshotRequest) -> Result<()> {
             map.insert_point_cloud(&points, to_f32(&(sensor.origin + offset)), Some(max_range))?;
             integrate_s.push(started.elapsed().as_secs_f64());
             let started = Instant::now();
-            let snapshot = Arc::new(map.clone());
+            let snapshot = Arc::new(map.snapshot());
             snapshot_s.push(started.elapsed().as_secs_f64());
             // What the new map holds apart from the one the distances read meanwhile.
             let change = snapshot.unshared_with(&tracker.map().map);
