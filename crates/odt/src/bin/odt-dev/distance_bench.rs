@@ -29,6 +29,8 @@ pub struct BenchRequest<'a> {
     pub reps: usize,
     /// Steps of the trajectory between two consecutive configurations.
     pub steps: usize,
+    /// Search a snapshot of the map, as the node does once clouds come in.
+    pub snapshot: bool,
     pub json: &'a Path,
 }
 
@@ -163,6 +165,9 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
     for &resolution in &resolutions {
         let mut map = OccupancyMap::new(resolution, config.map.occupancy)?;
         map.insert_point_hits(&cad, false);
+        if request.snapshot {
+            map = map.snapshot();
+        }
         let occupied_leaves = map.stats().occupied_leaves;
         writeln!(
             out,
@@ -289,6 +294,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         "scenario": request.scenario.display().to_string(),
         "margin": margin,
         "reps": reps,
+        "snapshot": request.snapshot,
         "resolutions": results,
     });
     std::fs::write(request.json, serde_json::to_string_pretty(&document)?)

@@ -52,6 +52,10 @@ enum Command {
         /// Trajectory steps between two consecutive configurations.
         #[arg(long, default_value_t = 100)]
         steps: usize,
+        /// Search a snapshot of the map (its nodes in published chunks), as the node does once
+        /// clouds come in, instead of the map being written.
+        #[arg(long)]
+        snapshot: bool,
         /// Where to write the results (JSON).
         #[arg(long, value_name = "OUT")]
         json: PathBuf,
@@ -121,6 +125,7 @@ fn run(command: Command) -> Result<()> {
             margin,
             reps,
             steps,
+            snapshot,
             json,
         } => distance_bench::bench(
             &input.params.load()?,
@@ -130,6 +135,7 @@ fn run(command: Command) -> Result<()> {
                 margin,
                 reps,
                 steps,
+                snapshot,
                 json: &json,
             },
         ),
