@@ -684,7 +684,7 @@ impl OccupancyMap {
     }
 
     /// The map as it is now, for readers while this one goes on being updated: the tree's nodes
-    /// written since the last snapshot are published anew, in chunks of 128 nodes, the others
+    /// written since the last snapshot are published anew, in chunks of 512 nodes, the others
     /// shared with it. Updating a snapshot makes it a map of its own (a copy, once).
     pub fn snapshot(&mut self) -> OccupancyMap {
         OccupancyMap {
