@@ -427,11 +427,7 @@ fn snapshots_keep_their_cells_while_the_map_goes_on_and_the_map_ends_as_if_never
             0,
             "nothing changed since"
         );
-        let seen = (
-            cells_of(&snapshot),
-            sources_of(&snapshot),
-            snapshot.to_bytes(MapFormat::Full),
-        );
+        let seen = (cells_of(&snapshot), sources_of(&snapshot), bytes);
         if cloud == 3 {
             saving = Some((snapshot.clone(), seen.clone()));
         }

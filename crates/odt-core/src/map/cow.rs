@@ -33,16 +33,25 @@ pub(crate) struct Published<T, const CHUNK: usize> {
     len: usize,
 }
 
+impl<T, const CHUNK: usize> Working<T, CHUNK> {
+    /// `items`, of which `published` holds the chunks as last published (none if never).
+    fn new(items: Vec<T>, published: Vec<Chunk<T, CHUNK>>) -> Self {
+        Self {
+            items,
+            published,
+            dirty: Vec::new(),
+            spare: Vec::new(),
+        }
+    }
+}
+
 /// A working vector's clone is a working vector of its own; a published one's shares it.
 impl<T: Copy, const CHUNK: usize> Clone for SharedVec<T, CHUNK> {
     fn clone(&self) -> Self {
         match self {
-            Self::Working(working) => Self::Working(Working {
-                items: working.items.clone(),
-                published: Vec::new(),
-                dirty: vec![u64::MAX; working.items.len().div_ceil(CHUNK).div_ceil(64)],
-                spare: Vec::new(),
-            }),
+            Self::Working(working) => {
+                Self::Working(Working::new(working.items.clone(), Vec::new()))
+            }
             Self::Published(published) => Self::Published(Published {
                 chunks: published.chunks.clone(),
                 len: published.len,
@@ -53,12 +62,7 @@ impl<T: Copy, const CHUNK: usize> Clone for SharedVec<T, CHUNK> {
 
 impl<T: Copy, const CHUNK: usize> SharedVec<T, CHUNK> {
     pub fn new() -> Self {
-        Self::Working(Working {
-            items: Vec::new(),
-            published: Vec::new(),
-            dirty: Vec::new(),
-            spare: Vec::new(),
-        })
+        Self::Working(Working::new(Vec::new(), Vec::new()))
     }
 
     pub fn len(&self) -> usize {
@@ -86,12 +90,8 @@ impl<T: Copy, const CHUNK: usize> SharedVec<T, CHUNK> {
                 .take(len)
                 .collect();
             let chunks = std::mem::take(&mut published.chunks);
-            *self = Self::Working(Working {
-                items,
-                published: Arc::try_unwrap(chunks).unwrap_or_else(|shared| (*shared).clone()),
-                dirty: vec![0; len.div_ceil(CHUNK).div_ceil(64)],
-                spare: Vec::new(),
-            });
+            let chunks = Arc::try_unwrap(chunks).unwrap_or_else(|shared| (*shared).clone());
+            *self = Self::Working(Working::new(items, chunks));
         }
         match self {
             Self::Working(working) => working,
@@ -103,12 +103,7 @@ impl<T: Copy, const CHUNK: usize> SharedVec<T, CHUNK> {
     /// chunks where there are some), the others shared with it.
     pub fn publish(&mut self) -> Self {
         let working = match self {
-            Self::Published(published) => {
-                return Self::Published(Published {
-                    chunks: published.chunks.clone(),
-                    len: published.len,
-                })
-            }
+            Self::Published(_) => return self.clone(),
             Self::Working(working) => working,
         };
         let chunks = working.items.len().div_ceil(CHUNK);
@@ -128,18 +123,7 @@ impl<T: Copy, const CHUNK: usize> SharedVec<T, CHUNK> {
                 place[..items.len()].copy_from_slice(items);
                 continue;
             }
-            let mut chunk = working
-                .spare
-                .pop()
-                .unwrap_or_else(|| Arc::new([items[0]; CHUNK]));
-            match Arc::get_mut(&mut chunk) {
-                Some(place) => place[..items.len()].copy_from_slice(items),
-                None => {
-                    let mut fresh = [items[0]; CHUNK];
-                    fresh[..items.len()].copy_from_slice(items);
-                    chunk = Arc::new(fresh);
-                }
-            }
+            let chunk = chunk_of(working.spare.pop(), items);
             match working.published.get_mut(c) {
                 Some(place) => *place = chunk,
                 None => working.published.push(chunk),
@@ -207,6 +191,22 @@ impl<T: Copy, const CHUNK: usize> SharedVec<T, CHUNK> {
     }
 }
 
+/// A chunk that holds `items` (a chunk's, or the last ones, fewer): `reuse` written over where
+/// nothing else holds it, else a new one.
+fn chunk_of<T: Copy, const CHUNK: usize>(
+    reuse: Option<Chunk<T, CHUNK>>,
+    items: &[T],
+) -> Chunk<T, CHUNK> {
+    let mut chunk = reuse.unwrap_or_else(|| Arc::new([items[0]; CHUNK]));
+    match Arc::get_mut(&mut chunk) {
+        Some(place) => {
+            place[..items.len()].copy_from_slice(items);
+            chunk
+        }
+        None => chunk_of(None, items),
+    }
+}
+
 impl<T: Copy, const CHUNK: usize> Working<T, CHUNK> {
     #[inline]
     fn mark(&mut self, i: usize) {
@@ -248,6 +248,14 @@ mod tests {
 
     fn items<const CHUNK: usize>(v: &SharedVec<u32, CHUNK>) -> Vec<u32> {
         (0..v.len()).map(|i| v[i]).collect()
+    }
+
+    /// Where a publication's first chunk lies.
+    fn first_chunk(v: &SharedVec<u32, 4>) -> *const [u32; 4] {
+        let SharedVec::Published(published) = v else {
+            panic!("a publication is published");
+        };
+        Arc::as_ptr(&published.chunks[0])
     }
 
     #[test]
@@ -295,19 +303,13 @@ mod tests {
         };
         vector[2] = 20;
         let third = vector.publish();
-        let SharedVec::Published(published) = &third else {
-            panic!("a publication is published");
-        };
-        assert_eq!(Arc::as_ptr(&published.chunks[0]), spare);
+        assert_eq!(first_chunk(&third), spare);
         assert_eq!((items(&second)[2], items(&third)[2]), (2, 20));
         // Once no publication holds the last chunk 0, it is written in place.
         drop((second, third));
         vector[3] = 30;
         let fourth = vector.publish();
-        let SharedVec::Published(published) = &fourth else {
-            panic!("a publication is published");
-        };
-        assert_eq!(Arc::as_ptr(&published.chunks[0]), spare);
+        assert_eq!(first_chunk(&fourth), spare);
         assert_eq!(items(&fourth), vec![0, 1, 20, 30, 4, 5, 6, 7]);
     }
 }

@@ -832,7 +832,7 @@ impl Octree {
             .filter(|c| c.children != ABSENT)
             .map(|c| c.log_odds)
             .fold(-f32::MAX, f32::max);
-        // Written only if it changes: a write copies the block a snapshot shares.
+        // Written only if it changes: a write marks its chunk for the next snapshot to copy.
         if max.to_bits() != self.nodes[slot as usize].log_odds.to_bits() {
             self.nodes[slot as usize].log_odds = max;
         }

@@ -225,8 +225,8 @@ impl Sensing {
     }
 
     fn integrate(&mut self, now: Now) -> Option<Integration> {
-        // The maps the loop gave back go first: the blocks only they still hold take this
-        // cloud's copies (and are freed here, not on the distances' thread).
+        // The maps the loop gave back go first: the blocks only they still hold take the next
+        // snapshot (and are freed here, not on the distances' thread).
         while let Ok(old) = self.recycled.try_recv() {
             self.updater.reclaim(old);
         }

@@ -5,7 +5,7 @@ use std::io::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use nalgebra::{Isometry3, Point3, Translation3};
 use serde_json::{json, Value};
 
@@ -17,7 +17,7 @@ use odt::distance::{
 use odt::map::OccupancyMap;
 
 use crate::scenario::{Scenario, ScenarioConfig};
-use crate::stats::{median, percentile};
+use crate::stats::{median, percentile, write_json};
 
 /// What `odt-dev bench` measures.
 pub struct BenchRequest<'a> {
@@ -297,7 +297,6 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         "snapshot": request.snapshot,
         "resolutions": results,
     });
-    std::fs::write(request.json, serde_json::to_string_pretty(&document)?)
-        .with_context(|| format!("cannot write {}", request.json.display()))?;
+    write_json(request.json, &document)?;
     Ok(())
 }

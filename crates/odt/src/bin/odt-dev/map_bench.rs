@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use nalgebra::Point3;
 use serde_json::json;
 
@@ -13,7 +13,7 @@ use odt::map::{CadMode, CadModel, MapStats, OccupancyMap};
 use odt::mesh::TriangleMesh;
 
 use crate::scenario::{Beam, Scenario};
-use crate::stats::median;
+use crate::stats::{median, write_json};
 
 /// What `odt-dev map-bench` measures.
 pub struct BenchRequest<'a> {
@@ -151,8 +151,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
             "threads": std::thread::available_parallelism().map_or(1, |n| n.get()),
             "resolutions": results,
         });
-        std::fs::write(path, serde_json::to_string_pretty(&document)?)
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_json(path, &document)?;
     }
     Ok(())
 }

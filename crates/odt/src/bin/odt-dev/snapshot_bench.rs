@@ -17,7 +17,7 @@ use odt::robot::RobotModel;
 use odt::tracking::{Now, Tracker};
 
 use crate::scenario::Scenario;
-use crate::stats::{median, percentile};
+use crate::stats::{median, percentile, write_json};
 
 /// What `odt-dev snapshot-bench` measures.
 pub struct SnapshotRequest<'a> {
@@ -135,8 +135,7 @@ pub fn bench(config: &Config, request: &SnapshotRequest) -> Result<()> {
             "scenario": request.scenario.display().to_string(),
             "resolutions": results,
         });
-        std::fs::write(path, serde_json::to_string_pretty(&document)?)
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_json(path, &document)?;
     }
     Ok(())
 }

@@ -1,4 +1,8 @@
-//! Medians and percentiles of benchmark timings.
+//! Benchmark results: medians and percentiles of timings, and the JSON file they go to.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
 
 /// The median of benchmark timings (the mean of the middle two for an even count); NaN for none.
 pub fn median(values: &[f64]) -> f64 {
@@ -20,4 +24,10 @@ pub fn percentile(values: &[f64], p: f64) -> f64 {
     }
     let rank = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
     sorted[rank - 1]
+}
+
+/// Writes a benchmark's results to `path`, pretty-printed.
+pub fn write_json(path: &Path, document: &serde_json::Value) -> Result<()> {
+    std::fs::write(path, serde_json::to_string_pretty(document)?)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
