@@ -1,6 +1,15 @@
 //! The text headers of binary files (PCD, PLY, OctoMap's `.bt`/`.ot`): line by line, numbered,
 //! and the offset of the bytes that follow the last line read (where the data begins).
 
+/// The line, counted from 1, that byte `byte` of `text` lies on (the last line past the end).
+pub(crate) fn line_at(text: &str, byte: u64) -> usize {
+    let end = usize::try_from(byte).map_or(text.len(), |b| b.min(text.len()));
+    1 + text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+}
+
 /// Lines of a byte buffer, each without its `\n`.
 pub(crate) struct TextLines<'a> {
     bytes: &'a [u8],

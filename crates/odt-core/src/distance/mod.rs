@@ -10,7 +10,9 @@
 //! projections and the cube's features settle slowly; see `narrow`).
 
 mod bounding_box;
+mod faces;
 mod narrow;
+mod pairs;
 mod search;
 
 use nalgebra::{Isometry3, Point3};
@@ -19,6 +21,8 @@ use crate::map::{Aabb, OccupancyMap, Voxel, VoxelSources};
 use crate::robot::{Cylinder, Placement};
 
 use narrow::NarrowCylinder;
+
+pub use pairs::{cylinder_gap, CylinderGap, CylinderPairs, PairDistance, PairKind};
 
 /// A solid cylinder at its world pose: axis along its local z, spanning [-half_height,
 /// half_height], m; radius > 0 and half_height >= 0 (the robot description and the scenario
@@ -227,7 +231,7 @@ fn nearer(a: &DistanceReport, b: &DistanceReport) -> DistanceReport {
 /// The best pair a method found for one cylinder.
 #[derive(Clone, Copy, Debug)]
 struct Nearest {
-    pair: narrow::PairDistance,
+    pair: narrow::SettledPair,
     voxel: Voxel,
 }
 

@@ -9,6 +9,7 @@ use parry3d_f64::query::details::closest_points_segment_segment_with_locations_n
 use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
 use parry3d_f64::shape::{Cuboid, Cylinder as ParryCylinder, SegmentPointLocation};
 
+use super::faces;
 use super::PlacedCylinder;
 use crate::map::Aabb;
 
@@ -34,6 +35,11 @@ const EDGE_STEPS: usize = 60;
 const FEATURE_SLACK: f64 = 1e-12;
 /// Projections from the cylinder's support along each face normal.
 const FACE_PROJECTIONS: usize = 8;
+/// Rounds of projections between two cylinders, at most; beyond, the lower bound is reported as
+/// it stands (never above the distance) and the pair counted as unsettled.
+const PAIR_ROUNDS: usize = 2_000;
+/// The longest a round's step is stretched to, in its own lengths.
+const MAX_STRETCH: f64 = 1e6;
 /// Alternating projections that look for a common point when GJK reports an intersection.
 const MAX_CONTACT_PROJECTIONS: usize = 1_000;
 
@@ -53,7 +59,7 @@ impl Bound {
 /// A settled pair: the certified distance (never above the true one, at most `SETTLED_GAP`
 /// below it, `ACCEPTED_GAP` at worst) and the closest points in the world frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct PairDistance {
+pub(crate) struct SettledPair {
     pub distance: f64,
     pub cylinder_point: Point3<f64>,
     pub obstacle_point: Point3<f64>,
@@ -177,13 +183,151 @@ impl NarrowCylinder {
         }
     }
 
+    /// The certified distance to another cylinder, with the closest points (`cylinder_point`
+    /// on this one, `obstacle_point` on the other) and whether the two settled (the bounds met
+    /// within `SETTLED_GAP`). Alternating projections between the solids: each pair of points
+    /// bounds the distance from above, and their direction, through both supports, from below.
+    /// Where two faces meet at a small angle the projections creep towards the end of the
+    /// wedge: each round also tries its step longer and longer, and the closest pair of both
+    /// solids' support sets along the best direction (`faces::closest_supports`) is tried as
+    /// well (any points of the solids are valid; only the bounds decide).
+    pub fn gap_to(&self, other: &NarrowCylinder) -> (SettledPair, bool) {
+        // A point of this solid, and the gap from it to the other.
+        let gap_from = |p: Point3<f64>| {
+            let q = other.nearest_point(&p);
+            (p, q, (q - p).norm())
+        };
+        let (mut p, mut q, mut upper) = gap_from(self.nearest_point(&Point3::from(other.center)));
+        let mut lower = f64::NEG_INFINITY;
+        let mut settled = false;
+        for _ in 0..PAIR_ROUNDS {
+            if upper <= CONTACT {
+                let pair = SettledPair {
+                    distance: 0.0,
+                    cylinder_point: p,
+                    obstacle_point: q,
+                    in_collision: true,
+                };
+                return (pair, true);
+            }
+            let (bound, direction) = self.lower_bound_to(other, &((q - p) / upper));
+            if bound > lower {
+                lower = bound;
+                // The support sets along the best direction: where faces meet at a small angle,
+                // their closest pair is what the projections creep towards.
+                let (x, y) = faces::closest_supports(&self.solid(), &other.solid(), &direction);
+                let x = self.nearest_point(&x);
+                let y = other.nearest_point(&y);
+                let gap = (y - x).norm();
+                if gap < upper {
+                    (p, q, upper) = (x, y, gap);
+                    if upper <= CONTACT {
+                        continue;
+                    }
+                }
+            }
+            if upper - lower <= SETTLED_GAP {
+                settled = true;
+                break;
+            }
+            let (next, next_q, next_upper) = gap_from(self.nearest_point(&q));
+            let step = next - p;
+            let mut best = (next, next_q, next_upper);
+            let mut stretch = 2.0;
+            while stretch <= MAX_STRETCH {
+                let tried = gap_from(self.nearest_point(&(p + step * stretch)));
+                if tried.2 >= best.2 {
+                    break;
+                }
+                best = tried;
+                stretch *= 2.0;
+            }
+            if best.2 >= upper {
+                // No progress left in floats: the bounds stand where they are.
+                break;
+            }
+            (p, q, upper) = best;
+        }
+        let pair = SettledPair {
+            distance: lower.max(0.0).min(upper),
+            cylinder_point: p,
+            obstacle_point: q,
+            in_collision: false,
+        };
+        (pair, settled)
+    }
+
+    /// A lower bound of the distance to another cylinder from the direction `n` (unit, from
+    /// this one towards the other) and the directions near it that a cylinder's support has a
+    /// kink at: across either axis or both (sides), along either (caps). Nothing of the other
+    /// lies before its support along a direction, nothing of this one beyond its own; at a kink a
+    /// direction a little off loses in proportion, so the snapped one settles what `n` cannot.
+    fn lower_bound_to(&self, other: &NarrowCylinder, n: &Vector3<f64>) -> (f64, Vector3<f64>) {
+        let (a, b) = (&self.axis, &other.axis);
+        let toward = |m: Vector3<f64>| if m.dot(n) < 0.0 { -m } else { m };
+        let mut best = (f64::NEG_INFINITY, *n);
+        for m in [
+            *n,
+            n - a * n.dot(a),
+            n - b * n.dot(b),
+            toward(a.cross(b)),
+            toward(*a),
+            toward(*b),
+        ] {
+            if let Some(m) = m.try_normalize(0.0) {
+                let bound = -other.separation_along(-m).reach - self.separation_along(m).reach;
+                if bound > best.0 {
+                    best = (bound, m);
+                }
+            }
+        }
+        best
+    }
+
+    fn solid(&self) -> faces::Solid {
+        faces::Solid {
+            center: self.center,
+            axis: self.axis,
+            half_height: self.half_height,
+            radius: self.radius,
+        }
+    }
+
+    /// The point of the solid nearest to `p`, world frame: in the axis's and the radius's
+    /// coordinates the solid is a rectangle, and the nearest point is the clamp.
+    pub fn nearest_point(&self, p: &Point3<f64>) -> Point3<f64> {
+        let offset = p.coords - self.center;
+        let along = offset.dot(&self.axis);
+        let across = offset - self.axis * along;
+        let radial = across.norm();
+        let scale = if radial > self.radius {
+            self.radius / radial
+        } else {
+            1.0
+        };
+        Point3::from(
+            self.center
+                + self.axis * along.clamp(-self.half_height, self.half_height)
+                + across * scale,
+        )
+    }
+
+    /// The center, world frame, and the radius of the smallest ball about it that holds the
+    /// solid.
+    pub fn ball(&self) -> (Point3<f64>, f64) {
+        (
+            Point3::from(self.center),
+            self.half_height.hypot(self.radius),
+        )
+    }
+
     /// The exact axis-aligned bounds, world frame.
     pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
         axis_aligned_bounds(&self.center, &self.axis, self.radius, self.half_height)
     }
 
     /// The separation along the direction of a pair's closest points; `None` in collision.
-    pub fn separation(&self, pair: &PairDistance) -> Option<Separation> {
+    pub fn separation(&self, pair: &SettledPair) -> Option<Separation> {
         let normal = (pair.obstacle_point - pair.cylinder_point).try_normalize(0.0)?;
         Some(self.separation_along(normal))
     }
@@ -278,7 +422,7 @@ impl NarrowCylinder {
         size: f64,
         gjk_limit: f64,
         bound: Bound,
-    ) -> Option<PairDistance> {
+    ) -> Option<SettledPair> {
         let cube = self.local_cube(center, size);
         let pos12 = &cube.local_from_cube;
         let mut simplex = VoronoiSimplex::new();
@@ -355,7 +499,7 @@ impl NarrowCylinder {
     /// The pair in collision. Its witnesses are one common point where one is found: projections
     /// converge slowly when the solids only touch, and there a feature of the cube (a corner on
     /// the cylinder's surface, say) often is that point.
-    fn contact(&self, cube: &LocalCube, p: Vector, q: Vector) -> PairDistance {
+    fn contact(&self, cube: &LocalCube, p: Vector, q: Vector) -> SettledPair {
         let (cylinder_point, obstacle_point) = if (q - p).length() <= CONTACT {
             (p, q)
         } else {
@@ -364,7 +508,7 @@ impl NarrowCylinder {
                 _ => (p, q),
             }
         };
-        PairDistance {
+        SettledPair {
             distance: 0.0,
             cylinder_point: to_point(self.world_from_local.transform_point(cylinder_point)),
             obstacle_point: to_point(self.world_from_local.transform_point(obstacle_point)),
@@ -383,7 +527,7 @@ impl NarrowCylinder {
         q: Vector,
         lower: f64,
         bound: Bound,
-    ) -> Option<PairDistance> {
+    ) -> Option<SettledPair> {
         let mut pair = Settling {
             upper: (q - p).length(),
             lower,
@@ -409,7 +553,7 @@ impl NarrowCylinder {
         if pair.upper <= CONTACT || distance == 0.0 {
             return Some(self.contact(cube, p, q));
         }
-        Some(PairDistance {
+        Some(SettledPair {
             distance,
             cylinder_point: to_point(self.world_from_local.transform_point(p)),
             obstacle_point: to_point(self.world_from_local.transform_point(q)),

@@ -127,11 +127,7 @@ struct CylinderParts {
 
 impl<'a> DescriptionParser<'a> {
     fn line_at(&self, byte: u64) -> usize {
-        let end = (byte as usize).min(self.text.len());
-        1 + self.text.as_bytes()[..end]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
+        crate::text_lines::line_at(self.text, byte)
     }
 
     /// An error of the XML reader itself, at the place it reports.

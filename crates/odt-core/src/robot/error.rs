@@ -21,6 +21,15 @@ pub enum RobotError {
         /// Why it cannot be read.
         error: std::io::Error,
     },
+    /// An SRDF's `<disable_collisions>` or the `pairs.disabled` parameter names a link the URDF
+    /// does not have.
+    #[error("{place}: link '{link}' is not a link of the robot's URDF")]
+    UnknownPairLink {
+        /// Where the link is named: the SRDF and line, or the parameter.
+        place: String,
+        /// The link.
+        link: String,
+    },
     /// The description is not well-formed XML, or its structure is broken: no `<robot>`
     /// element, stray text, content after `</robot>`, an early end of file.
     #[error("{path}: line {line}: malformed XML: {message}")]
@@ -32,7 +41,7 @@ pub enum RobotError {
         /// What is wrong.
         message: String,
     },
-    /// An element of the description is wrong: a missing, unknown or invalid attribute, a child
+    /// An element of the description (or the SRDF) is wrong: a missing, unknown or invalid attribute, a child
     /// missing, repeated or out of place, no `<cylinder>` at all, two cylinders of one name.
     #[error("{path}: line {line}: <{element}>: {message}")]
     Description {

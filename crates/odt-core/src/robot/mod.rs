@@ -7,7 +7,9 @@ mod enclosing;
 mod error;
 mod kinematics;
 mod packages;
+mod pairs;
 mod self_filter;
+mod srdf;
 mod trajectory;
 mod urdf;
 
@@ -25,7 +27,9 @@ pub use kinematics::{
     KinematicTree, Mimic, TreeError,
 };
 pub use packages::PackageMap;
+pub use pairs::{Exclusion, OwnPair, PairRules};
 pub use self_filter::SelfFilter;
+pub use srdf::{DisabledPair, Srdf};
 pub use trajectory::{JointTrajectory, TrajectoryError};
 pub use urdf::{CollisionElement, CollisionGeometry, PrimitiveShape, UrdfRobot};
 
