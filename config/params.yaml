@@ -19,6 +19,9 @@
       packages: []
       # Added to the radius and both ends of cylinders derived from meshes. Default 0.0 m, >= 0.
       mesh_padding: 0.0
+      # MoveIt SRDF of the robot: the link pairs of its <disable_collisions> elements are no self pairs (every link it
+      # names must be the URDF's); empty: none. Default "".
+      srdf: ""
     # Name of the fixed frame of the cell: the frame of every output. Default world, not empty.
     world_frame: world
     # Pose of the robot's root link in the world frame; default identity.
@@ -87,8 +90,20 @@
       # comparison and not for safety use (it misses a nearest voxel whose center lies outside that box, even a large
       # pruned leaf the cylinder is inside). Default search, one of search, bounding_box.
       method: search
-    # The ROS 2 node (`odt run`): topics joint_states (in), distances, safety, distance_markers, /diagnostics (out),
-    # services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2 node.
+    # The distances between the robot's own cylinders (self pairs), each certified as the map's.
+    pairs:
+      # Self distances: for every cylinder, the nearest cylinder of the robot that may collide with it (not of its own
+      # body, nor of an adjacent one unless pairs.adjacent, nor a pair the SRDF or pairs.disabled names), within
+      # distance.max_distance, on the topic pair_distances. Default true.
+      self: true
+      # Count the pairs of adjacent bodies too (links joined by one moving joint; MoveIt leaves them out). Default
+      # false.
+      adjacent: false
+      # Link pairs that are no self pairs, besides the SRDF's: entries "LINK_A LINK_B". Default [].
+      disabled: []
+    # The ROS 2 node (`odt run`): topics joint_states (in), distances, pair_distances, safety, distance_markers,
+    # /diagnostics (out), services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2
+    # node.
     node:
       # How the services are carried over DDS, as the caller's ROS middleware does it: "fastrtps" (rmw_fastrtps_cpp,
       # ROS 2's default) or "cyclonedds" (rmw_cyclonedds_cpp). Default fastrtps, one of fastrtps, cyclonedds.

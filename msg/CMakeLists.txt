@@ -3,15 +3,18 @@ project(odt_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CylinderDistance.msg"
   "msg/DistanceArray.msg"
+  "msg/PairDistance.msg"
+  "msg/PairDistanceArray.msg"
   "msg/SafetyState.msg"
   "srv/SaveMap.srv"
-  DEPENDENCIES geometry_msgs std_msgs
+  DEPENDENCIES builtin_interfaces geometry_msgs std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -322,6 +322,33 @@ class DistanceArray(IdlStruct, typename="odt_msgs::msg::dds_::DistanceArray_"):
 
 @dataclass
 @annotate.final
+class PairDistance(IdlStruct, typename="odt_msgs::msg::dds_::PairDistance_"):
+    ROS_TYPE = "odt_msgs/msg/PairDistance"
+    ROBOT, SELF = 0, 1
+    OK, OUT_OF_RANGE, NO_POSE = 0, 1, 2
+    cylinder: str = ""
+    other: str = ""
+    kind: t.uint8 = 0
+    status: t.uint8 = 0
+    distance: t.float64 = 0.0
+    in_collision: bool = False
+    cylinder_point: Point = _new(Point)
+    other_point: Point = _new(Point)
+
+
+@dataclass
+@annotate.final
+class PairDistanceArray(IdlStruct, typename="odt_msgs::msg::dds_::PairDistanceArray_"):
+    ROS_TYPE = "odt_msgs/msg/PairDistanceArray"
+    header: Header = _new(Header)
+    robots: t.sequence[str] = _new()
+    joint_state_stamps: t.sequence[Time] = _new()
+    pairs: t.sequence[PairDistance] = _new()
+    max_distance: t.float64 = 0.0
+
+
+@dataclass
+@annotate.final
 class SafetyState(IdlStruct, typename="odt_msgs::msg::dds_::SafetyState_"):
     ROS_TYPE = "odt_msgs/msg/SafetyState"
     OK, WARNING, PROTECTIVE_STOP, UNKNOWN = 0, 1, 2, 3
@@ -534,7 +561,8 @@ class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::Li
 MESSAGE_TYPES = [
     Time, Duration, Header, ColorRGBA, Point, Vector3, Quaternion, Pose, Transform, TransformStamped,
     JointState, CompressedImage, PointField, PointCloud2, TFMessage, UVCoordinate, MeshFile, Marker,
-    MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray, CylinderDistance, DistanceArray, SafetyState,
+    MarkerArray, KeyValue, DiagnosticStatus, DiagnosticArray, CylinderDistance, DistanceArray, PairDistance,
+    PairDistanceArray, SafetyState,
     Log, Gid, NodeEntitiesInfo, ParticipantEntitiesInfo, ParameterValue, Parameter, FloatingPointRange, IntegerRange,
     ParameterDescriptor, SetParametersResult, ParameterEvent, ListParametersResult,
 ]

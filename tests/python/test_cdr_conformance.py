@@ -14,8 +14,8 @@ from odt_cli import run_odt
 from wire_reference import random_struct, rosbags_name, store, to_rosbags
 
 # The types of `odt cdr` (those the node uses on the wire; their nested types come with them).
-TYPES = [w.JointState, w.CylinderDistance, w.DistanceArray, w.SafetyState, w.MarkerArray, w.DiagnosticArray,
-         w.PointCloud2, w.TFMessage, w.ParameterValue, w.ParameterDescriptor, w.SetParametersResult,
+TYPES = [w.JointState, w.CylinderDistance, w.DistanceArray, w.PairDistance, w.PairDistanceArray, w.SafetyState,
+         w.MarkerArray, w.DiagnosticArray, w.PointCloud2, w.TFMessage, w.ParameterValue, w.ParameterDescriptor, w.SetParametersResult,
          w.ParameterEvent, *w.SERVICE_HALVES]
 
 

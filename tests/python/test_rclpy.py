@@ -20,7 +20,7 @@ from rclpy.node import NodeNameNonExistentError
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from odt_msgs.msg import CylinderDistance, SafetyState
+from odt_msgs.msg import CylinderDistance, PairDistance, PairDistanceArray, SafetyState
 from odt_msgs.srv import SaveMap
 from rcl_interfaces.msg import Log
 from sensor_msgs.msg import PointCloud2
@@ -29,6 +29,7 @@ from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker, MarkerArray
 
 from distance_checks import SHIPPED_MARGIN, WORLD_FRAME, DistanceCheck, check_distances, point
+from cylinder_reference import Solid, check_nearest
 from distance_reference import cylinder_world_poses, occupied_voxels_from_bt, occupied_voxels_from_tree
 from geometry import read_description
 from node_harness import (REPO, SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, TIMEOUT,
@@ -346,6 +347,43 @@ def test_markers_decode_in_rclpy_one_body_and_one_line_per_cylinder(ros, odt):
     assert any(d == 0.0 for d, _g in greens) and any(0.0 < d < math.inf for d, _g in greens)
 
 
+def test_self_pairs_in_rclpy_are_the_certified_distances_between_the_arms_own_cylinders(ros, odt):
+    """For an answered joint state, on pair_distances: per cylinder its nearest cylinder of the arm that may
+    collide with it (not of an adjacent link: no SRDF in the shipped cell), at the reference poses (yourdfpy) and
+    the certified reference's distance."""
+    arrays = ros.collect(PairDistanceArray, "/pair_distances", 10)
+    arm = odt.arm()
+
+    def pairs_of(message):
+        return next((a for a in arrays if a.header.stamp == message.header.stamp), None)
+
+    for positions in [README_POSE, HOME, *seeded_poses(3, seed=12)]:
+        for _ in range(10):
+            message = arm.ask(positions)
+            array = ros.poll(lambda: pairs_of(message), AGAIN_AFTER)
+            if array is not None:
+                break
+        else:
+            ros.fail("no pair distances for any of 10 answered joint states")
+        assert array.header.frame_id == WORLD_FRAME and array.max_distance == SHIPPED_MARGIN
+        assert list(array.robots) == [""] and list(array.joint_state_stamps) == [message.header.stamp]
+        reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
+        solids = {c["name"]: Solid(c["world_from_cylinder"][:3, 3], c["world_from_cylinder"][:3, 2], c["radius"],
+                                   c["half_height"]) for c in reference}
+        # The shipped arm is a chain of one link per cylinder: a cylinder's partners are all but its neighbours.
+        names = [c["name"] for c in reference]
+        partners = {n: [o for j, o in enumerate(names) if abs(i - j) > 1] for i, n in enumerate(names)}
+        assert [p.cylinder for p in array.pairs] == names
+        outcomes = []
+        for pair in array.pairs:
+            assert pair.kind == PairDistance.SELF
+            entry = {"cylinder": pair.cylinder, "other": pair.other, "status": pair.status,
+                     "distance": pair.distance, "in_collision": pair.in_collision,
+                     "cylinder_point": point(pair.cylinder_point), "other_point": point(pair.other_point)}
+            outcomes.append(check_nearest(entry, solids, partners[pair.cylinder], SHIPPED_MARGIN))
+        assert "ambiguous" not in outcomes and "ok" in outcomes, outcomes
+
+
 def test_rosout_carries_the_nodes_start_up_line(ros, odt):
     """The node's first line, heard by a /rosout reader that existed before the node: its robot, frame and map,
     at INFO, under the node's name."""
@@ -441,7 +479,8 @@ def test_the_graph_as_ros2_tools_see_it(ros, odt, cloud_odt):
     """Node, topics with their types and QoS, and services as `ros2 node/topic/service list` and `ros2 topic info
     --verbose` read them; names resolved in the nodes' namespaces."""
     node = ros.node
-    outputs = {"/distances": "odt_msgs/msg/DistanceArray", "/distance_markers": "visualization_msgs/msg/MarkerArray",
+    outputs = {"/distances": "odt_msgs/msg/DistanceArray", "/pair_distances": "odt_msgs/msg/PairDistanceArray",
+               "/distance_markers": "visualization_msgs/msg/MarkerArray",
                "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray", "/rosout": "rcl_interfaces/msg/Log"}
     cloud_inputs = {"/cell2/joint_states": "sensor_msgs/msg/JointState",
                     "/cell2/camera/points": "sensor_msgs/msg/PointCloud2",
@@ -456,6 +495,7 @@ def test_the_graph_as_ros2_tools_see_it(ros, odt, cloud_odt):
     VOLATILE, TRANSIENT_LOCAL = DurabilityPolicy.VOLATILE, DurabilityPolicy.TRANSIENT_LOCAL
     qos_wanted = [  # (topic, publisher?, node, namespace, reliability, durability), as docs/node.md lists them
         ("/distances", True, "odt", "/", RELIABLE, VOLATILE),
+        ("/pair_distances", True, "odt", "/", RELIABLE, VOLATILE),
         ("/distance_markers", True, "odt", "/", RELIABLE, VOLATILE),
         ("/diagnostics", True, "odt", "/", RELIABLE, VOLATILE),
         ("/rosout", True, "odt", "/", RELIABLE, TRANSIENT_LOCAL),

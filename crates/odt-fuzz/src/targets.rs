@@ -21,8 +21,8 @@ use odt::robot::{
 };
 use odt::ros::msg::{
     DiagnosticArray, DistanceArray, Empty, Header, JointState, ListParametersRequest, MarkerArray,
-    ParameterNames, PointCloud2, PointField, SafetyState, SaveMapRequest, SetParametersRequest,
-    TFMessage, Time,
+    PairDistanceArray, ParameterNames, PointCloud2, PointField, SafetyState, SaveMapRequest,
+    SetParametersRequest, TFMessage, Time,
 };
 use odt::ros::names::{LogLevel, NodeNames, RosArgs};
 use odt::ros::{cdr, cloud, save, JointSample, Logger, Node, Outputs};
@@ -69,6 +69,9 @@ impl Outputs for Discard {
     fn distances(&mut self, _: DistanceArray) -> Result<(), String> {
         Ok(())
     }
+    fn pair_distances(&mut self, _: PairDistanceArray) -> Result<(), String> {
+        Ok(())
+    }
     fn markers(&mut self, _: MarkerArray) -> Result<(), String> {
         Ok(())
     }
@@ -84,6 +87,8 @@ impl Outputs for Discard {
 /// separation monitoring), as the node's start-up makes one.
 fn tracker(f: &Fixtures, robot: RobotModel) -> Tracker {
     let policy = f.config.safety_policy(&robot);
+    // The shipped self pairs' rules (no SRDF: nothing to read).
+    let pairs = f.config.pairs.counted(&robot).unwrap_or_default();
     let mut tracker = Tracker::new(
         robot,
         f.map.clone(),
@@ -93,6 +98,7 @@ fn tracker(f: &Fixtures, robot: RobotModel) -> Tracker {
         SystemClock::default().now(),
     );
     tracker.set_safety(policy);
+    tracker.set_pairs(pairs);
     tracker
 }
 

@@ -68,6 +68,9 @@ enum Command {
         /// NaN as null) instead of a table.
         #[arg(long)]
         json: bool,
+        /// The self pairs' distances instead (`odt_msgs/PairDistanceArray` with --json).
+        #[arg(long)]
+        pairs: bool,
     },
     /// Verify a recorded motion: a rosbag2 recording (MCAP storage) or a CSV joint trajectory
     /// through the node's logic; the distances as CSV, a summary against the safety.*
@@ -187,6 +190,16 @@ enum RobotCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Every pair of the robot's cylinders: whether its distance counts as a self pair, and if
+    /// not, why (one body, adjacent bodies, the SRDF's reason, listed in pairs.disabled).
+    Pairs {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Print JSON (`[{"cylinders": [A, B], "links": [A, B], "counted": true, "why": ""}]`)
+        /// instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Derive one conservative cylinder per URDF collision element and write them as a robot
     /// description (XML).
     Cylinders {
@@ -280,6 +293,9 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
             joints,
             json,
         }) => cli::robot::poses(&config.load()?, &joints, json),
+        Command::Robot(RobotCommand::Pairs { config, json }) => {
+            cli::robot::pairs(&config.load()?, json)
+        }
         Command::Robot(RobotCommand::Cylinders { config, out }) => {
             cli::robot::cylinders(&config.load()?, &out)
         }
@@ -287,7 +303,8 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
             config,
             joints,
             json,
-        } => cli::distance::query(&config.load()?, &parse_joints(&joints)?, json),
+            pairs,
+        } => cli::distance::query(&config.load()?, &parse_joints(&joints)?, json, pairs),
         Command::Replay {
             params,
             bag,

@@ -224,6 +224,8 @@ impl NarrowCylinder {
                     if upper <= CONTACT {
                         continue;
                     }
+                    // And the bound along the new points' own direction.
+                    lower = lower.max(self.lower_bound_to(other, &((q - p) / upper)).0);
                 }
             }
             if upper - lower <= SETTLED_GAP {

@@ -128,6 +128,9 @@ impl CylinderPairs {
     /// Every cylinder's nearest partner of each kind it has partners of, within `margin` m: in
     /// cylinder order, robot before self. `cylinders` in the order the pairs index.
     pub fn nearest(&self, cylinders: &[Option<PlacedCylinder>], margin: f64) -> Vec<PairDistance> {
+        if self.pairs.is_empty() {
+            return Vec::new();
+        }
         let solids: Vec<Option<NarrowCylinder>> = cylinders
             .iter()
             .map(|c| c.as_ref().map(NarrowCylinder::new))
@@ -447,7 +450,7 @@ mod tests {
             unsettled += usize::from(!g.settled);
             collisions += usize::from(g.in_collision);
         }
-        // Measured: 17 in 200,000 (bounds about 1e-6 m apart, the lower one reported).
+        // Measured: 11 in 200,000 (bounds about 1e-6 m apart, the lower one reported).
         assert!(
             unsettled * 2000 <= pairs,
             "{unsettled} of {pairs} unsettled"

@@ -16,7 +16,8 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use nalgebra::{Isometry3, Vector3};
 
 use crate::distance::{
-    ClassReports, CylinderDistance, DistanceQuery, DistanceReport, PlacedCylinder, Status,
+    ClassReports, CylinderDistance, CylinderPairs, DistanceQuery, DistanceReport, PairDistance,
+    PlacedCylinder, Status,
 };
 use crate::map::{MapConfig, MapError, OccupancyMap};
 use crate::robot::{JointPositions, Placement, RobotConfig, RobotError, RobotModel};
@@ -155,6 +156,9 @@ pub struct Distances {
     pub classes: Option<ClassReports>,
     /// The safety verdict, once judged ([`Tracker::judge`]; none without a safety policy).
     pub verdict: Option<Verdict>,
+    /// Per cylinder with partners, its nearest partner of each kind ([`Tracker::set_pairs`]);
+    /// empty without pairs.
+    pub pairs: Vec<PairDistance>,
 }
 
 /// Start-up failures of the tracker: the robot or the map could not be loaded.
@@ -197,6 +201,8 @@ pub struct Tracker {
     clock_reset_after_ns: i64,
     /// The verdicts, when a safety policy is set.
     safety: Option<SafetyMonitor>,
+    /// The cylinder pairs whose distances count (none by default).
+    pairs: CylinderPairs,
     /// The joints' rates (rad/s, m/s), from the joint states' velocities or their positions'
     /// differences.
     rates: JointPositions,
@@ -258,9 +264,21 @@ impl Tracker {
             last_cloud_to_distance: None,
             sequences: HashMap::new(),
             safety: None,
+            pairs: CylinderPairs::default(),
             ahead: Placement::default(),
             behind: Placement::default(),
         }
+    }
+
+    /// Every distance from now on comes with the distances of `pairs` (cylinder indices of the
+    /// robot's description): each cylinder's nearest partner of each kind.
+    pub fn set_pairs(&mut self, pairs: CylinderPairs) {
+        self.pairs = pairs;
+    }
+
+    /// The cylinder pairs whose distances count.
+    pub fn pairs(&self) -> &CylinderPairs {
+        &self.pairs
     }
 
     /// Every distance from now on comes with a verdict of `policy`.
@@ -496,9 +514,11 @@ impl Tracker {
         } else {
             (self.query.run(&self.map.map, &cylinders), None)
         };
+        let pairs = self.pairs.nearest(&cylinders, self.query.margin);
         Distances {
             stamp_ns,
             report,
+            pairs,
             cylinders,
             map_revision: self.map.revision,
             margin: self.query.margin,

@@ -8,7 +8,7 @@ use nalgebra::Point3;
 use serde_json::{json, Value};
 
 use crate::config::Config;
-use crate::ros::msg::DistanceArray;
+use crate::ros::msg::{DistanceArray, PairDistanceArray};
 use crate::tracking::{JointInput, Now};
 
 /// A number as JSON; +inf and NaN (which JSON lacks) as `null`.
@@ -31,7 +31,7 @@ pub fn point(p: Option<Point3<f64>>) -> Value {
 /// `odt query`: the distances of every cylinder for one set of joint values, through the tracking
 /// the node drives, printed as the node's `odt_msgs/DistanceArray` (`--json`: its fields, points as
 /// `[x, y, z]`, +inf and NaN as `null`) or as a table.
-pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result<()> {
+pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool, pairs: bool) -> Result<()> {
     let now = Now::at(0);
     let (mut tracker, warnings) = config.tracker(now)?;
     for warning in &warnings {
@@ -55,6 +55,48 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool) -> Result
     let latency = started.elapsed().as_secs_f64();
     let robot = tracker.robot();
     let mut out = std::io::stdout().lock();
+    if pairs {
+        let message = PairDistanceArray::new(&distances, robot.cylinders(), &robot.world_frame);
+        if as_json {
+            let document = points_as_arrays(serde_json::to_value(&message)?);
+            writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
+            return Ok(());
+        }
+        writeln!(
+            out,
+            "{} {}: self pairs within {} m, frame '{}'",
+            robot.brand, robot.model, config.distance.margin, robot.world_frame
+        )?;
+        writeln!(
+            out,
+            "{:<20} {:<6} {:<13} {:>10}  nearest",
+            "cylinder", "kind", "status", "distance"
+        )?;
+        for pair in &message.pairs {
+            let kind = match pair.kind {
+                0 => "ROBOT",
+                _ => "SELF",
+            };
+            let status = match pair.status {
+                0 => "OK",
+                1 => "OUT_OF_RANGE",
+                _ => "NO_POSE",
+            };
+            writeln!(
+                out,
+                "{:<20} {kind:<6} {status:<13} {:>10.6}  {}{}",
+                pair.cylinder,
+                pair.distance,
+                pair.other,
+                if pair.in_collision {
+                    " IN COLLISION"
+                } else {
+                    ""
+                }
+            )?;
+        }
+        return Ok(());
+    }
     if as_json {
         let mut message = DistanceArray::new(&distances, robot.cylinders(), &robot.world_frame);
         message.latency = latency;

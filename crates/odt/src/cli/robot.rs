@@ -23,6 +23,51 @@ fn pose_json(pose: &Option<Isometry3<f64>>) -> (Value, Value) {
     }
 }
 
+/// `odt robot pairs`: every pair of the robot's cylinders, counted as a self pair or why not.
+pub fn pairs(config: &Config, as_json: bool) -> Result<()> {
+    let robot = RobotModel::load(&config.robot)?;
+    let pairs = robot.own_pairs(&config.pairs.rules()?)?;
+    let cylinders = robot.cylinders();
+    let mut out = std::io::stdout().lock();
+    if as_json {
+        let list: Vec<Value> = pairs
+            .iter()
+            .map(|p| {
+                let (a, b) = (&cylinders[p.cylinders.0], &cylinders[p.cylinders.1]);
+                json!({
+                    "cylinders": [a.name, b.name],
+                    "links": [a.link, b.link],
+                    "counted": p.excluded.is_none(),
+                    "why": p.excluded.as_ref().map(|e| e.describe()).unwrap_or_default(),
+                })
+            })
+            .collect();
+        writeln!(out, "{}", serde_json::to_string_pretty(&list)?)?;
+        return Ok(());
+    }
+    let counted = pairs.iter().filter(|p| p.excluded.is_none()).count();
+    writeln!(
+        out,
+        "{} pairs of {} cylinders, {counted} counted{}",
+        pairs.len(),
+        cylinders.len(),
+        if config.pairs.enabled {
+            ""
+        } else {
+            " (pairs.self is false: none computed)"
+        }
+    )?;
+    for p in &pairs {
+        let (a, b) = (&cylinders[p.cylinders.0], &cylinders[p.cylinders.1]);
+        let why = p
+            .excluded
+            .as_ref()
+            .map_or("counted".to_string(), |e| e.describe());
+        writeln!(out, "{:<20} {:<20} {why}", a.name, b.name)?;
+    }
+    Ok(())
+}
+
 /// `odt robot poses`: every link's and cylinder's pose for one set of joint values.
 pub fn poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
     let robot = RobotModel::load(&config.robot)?;

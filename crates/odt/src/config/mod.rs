@@ -14,11 +14,11 @@ pub use params::{resolve_path, ParamOrigin, ParamReader, ParamValue, Parameters}
 
 use schema::Param;
 
-use crate::distance::{DistanceQuery, Method};
+use crate::distance::{CylinderPairs, DistanceQuery, Method, PairKind};
 use crate::map::{
     Aabb, CadMode, CadModel, CloudFilter, MapConfig, OccupancyModel, OccupancyParams,
 };
-use crate::robot::{PackageMap, RobotConfig, RobotModel};
+use crate::robot::{PackageMap, PairRules, RobotConfig, RobotError, RobotModel, Srdf};
 use crate::tracking::{
     CloudIntegrator, CloudPolicy, Now, SafetyPolicy, Ssm, Tracker, TrackerError,
 };
@@ -97,6 +97,47 @@ pub struct Config {
     pub clouds: CloudConfig,
     /// The separation thresholds a verified motion must keep.
     pub safety: SafetyConfig,
+    /// Which of the robot's own cylinder pairs count.
+    pub pairs: PairsConfig,
+}
+
+/// The self pairs: whether they are computed, and which count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairsConfig {
+    /// Self distances are computed (`pairs.self`).
+    pub enabled: bool,
+    /// Pairs of adjacent bodies count (`pairs.adjacent`).
+    pub adjacent: bool,
+    /// Link pairs that do not count (`pairs.disabled`).
+    pub disabled: Vec<(String, String)>,
+    /// The SRDF whose disabled pairs do not count (`robot.srdf`).
+    pub srdf: Option<PathBuf>,
+}
+
+impl PairsConfig {
+    /// The rules these give, the SRDF read now.
+    pub fn rules(&self) -> Result<PairRules, RobotError> {
+        Ok(PairRules {
+            adjacent: self.adjacent,
+            srdf: self.srdf.as_deref().map(Srdf::read).transpose()?,
+            disabled: self.disabled.clone(),
+        })
+    }
+
+    /// The counted self pairs of `robot` (none when self distances are off).
+    pub fn counted(&self, robot: &RobotModel) -> Result<CylinderPairs, RobotError> {
+        if !self.enabled {
+            return Ok(CylinderPairs::default());
+        }
+        let pairs = robot.own_pairs(&self.rules()?)?;
+        Ok(CylinderPairs::new(
+            robot.cylinders().len(),
+            pairs
+                .into_iter()
+                .filter(|p| p.excluded.is_none())
+                .map(|p| (p.cylinders.0, p.cylinders.1, PairKind::Own)),
+        ))
+    }
 }
 
 /// How the safety verdict is reached: the constant thresholds of every cylinder (one pair for
@@ -218,6 +259,8 @@ impl Config {
             Tracker::load(&self.robot, &self.map, self.distance, timeout, now)?;
         let policy = self.safety_policy(tracker.robot());
         tracker.set_safety(policy);
+        let pairs = self.pairs.counted(tracker.robot())?;
+        tracker.set_pairs(pairs);
         Ok((tracker, warnings))
     }
 
@@ -264,6 +307,7 @@ impl Config {
             packages.insert(name, resolve_path(&dir.to_string_lossy(), &origin));
         }
         let mesh_padding = p.read(&schema::ROBOT_MESH_PADDING)?;
+        let srdf = p.read(&schema::ROBOT_SRDF)?;
         let world_frame = p.read(&schema::WORLD_FRAME)?;
         let world_from_root = pose(
             p.read(&schema::WORLD_FROM_ROOT_TRANSLATION)?,
@@ -271,6 +315,24 @@ impl Config {
         );
         let map = map_config(&mut p)?;
         let distance = distance_query(&mut p)?;
+        let mut disabled = Vec::new();
+        for entry in p.read(&schema::PAIRS_DISABLED)? {
+            match entry.split_whitespace().collect::<Vec<_>>()[..] {
+                [a, b] => disabled.push((a.to_string(), b.to_string())),
+                _ => {
+                    return Err(p.refuse(
+                        schema::PAIRS_DISABLED.name,
+                        format!("entry '{entry}' is not two link names, \"LINK_A LINK_B\""),
+                    ))
+                }
+            }
+        }
+        let pairs = PairsConfig {
+            enabled: p.read(&schema::PAIRS_SELF)?,
+            adjacent: p.read(&schema::PAIRS_ADJACENT)?,
+            disabled,
+            srdf,
+        };
         let node = node_config(&mut p)?;
         let clouds = cloud_config(&mut p)?;
         let safety = safety_config(&mut p, distance.margin)?;
@@ -289,6 +351,7 @@ impl Config {
             node,
             clouds,
             safety,
+            pairs,
         })
     }
 }

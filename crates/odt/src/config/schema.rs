@@ -712,6 +712,9 @@ schema! {
          (the command line adds entries with --package NAME=DIR).";
     ROBOT_MESH_PADDING: Double = "robot.mesh_padding", Metre, AT_LEAST_0,
         "Added to the radius and both ends of cylinders derived from meshes.";
+    ROBOT_SRDF: File = "robot.srdf", None, File,
+        "MoveIt SRDF of the robot: the link pairs of its <disable_collisions> elements are no self pairs \
+         (every link it names must be the URDF's); empty: none.";
     WORLD_FRAME: Text = "world_frame", None, Text { default: "world", rule: TextRule::NonEmpty },
         "Name of the fixed frame of the cell: the frame of every output.";
     WORLD_FROM_ROOT_TRANSLATION: Doubles<3> = "world_from_root.translation", Metre,
@@ -777,6 +780,14 @@ schema! {
          paper's method, only the voxels whose centers lie in the cylinders' bounding box grown by \
          max_distance, a baseline for comparison and not for safety use (it misses a nearest voxel whose \
          center lies outside that box, even a large pruned leaf the cylinder is inside).";
+    PAIRS_SELF: Bool = "pairs.self", None, Bool { default: true },
+        "Self distances: for every cylinder, the nearest cylinder of the robot that may collide with it (not \
+         of its own body, nor of an adjacent one unless pairs.adjacent, nor a pair the SRDF or pairs.disabled \
+         names), within distance.max_distance, on the topic pair_distances.";
+    PAIRS_ADJACENT: Bool = "pairs.adjacent", None, Bool { default: false },
+        "Count the pairs of adjacent bodies too (links joined by one moving joint; MoveIt leaves them out).";
+    PAIRS_DISABLED: Strings = "pairs.disabled", None, Strings { entries: None },
+        "Link pairs that are no self pairs, besides the SRDF's: entries \"LINK_A LINK_B\".";
     NODE_SERVICE_MAPPING: Text = "node.service_mapping", None,
         Text { default: "fastrtps", rule: TextRule::OneOf(&["fastrtps", "cyclonedds"]) },
         "How the services are carried over DDS, as the caller's ROS middleware does it: \"fastrtps\" \
@@ -985,8 +996,12 @@ pub const GROUPS: &[(&str, &str)] = &[
          voxel a cube of its own size), certified: never above the true distance, within 1e-9 m of it.",
     ),
     (
+        "pairs",
+        "The distances between the robot's own cylinders (self pairs), each certified as the map's.",
+    ),
+    (
         "node",
-        "The ROS 2 node (`odt run`): topics joint_states (in), distances, safety, distance_markers, \
+        "The ROS 2 node (`odt run`): topics joint_states (in), distances, pair_distances, safety, distance_markers, \
          /diagnostics (out), services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any \
          ROS 2 node.",
     ),

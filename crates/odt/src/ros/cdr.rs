@@ -87,6 +87,8 @@ pub const TYPE_NAMES: &[&str] = &[
     "sensor_msgs/msg/JointState",
     "odt_msgs/msg/CylinderDistance",
     "odt_msgs/msg/DistanceArray",
+    "odt_msgs/msg/PairDistance",
+    "odt_msgs/msg/PairDistanceArray",
     "odt_msgs/msg/SafetyState",
     "visualization_msgs/msg/MarkerArray",
     "diagnostic_msgs/msg/DiagnosticArray",
@@ -118,6 +120,10 @@ pub fn roundtrip(type_name: &str, bytes: &[u8]) -> Result<(serde_json::Value, Ve
         "sensor_msgs/msg/JointState" => roundtrip_as::<msg::JointState>(bytes, type_name),
         "odt_msgs/msg/CylinderDistance" => roundtrip_as::<msg::CylinderDistance>(bytes, type_name),
         "odt_msgs/msg/DistanceArray" => roundtrip_as::<msg::DistanceArray>(bytes, type_name),
+        "odt_msgs/msg/PairDistance" => roundtrip_as::<msg::PairDistance>(bytes, type_name),
+        "odt_msgs/msg/PairDistanceArray" => {
+            roundtrip_as::<msg::PairDistanceArray>(bytes, type_name)
+        }
         "odt_msgs/msg/SafetyState" => roundtrip_as::<msg::SafetyState>(bytes, type_name),
         "visualization_msgs/msg/MarkerArray" => roundtrip_as::<msg::MarkerArray>(bytes, type_name),
         "diagnostic_msgs/msg/DiagnosticArray" => {

@@ -5,8 +5,8 @@ use crate::robot::Cylinder;
 use crate::tracking::{Distances, JointInput, StampedTransform, Verdict};
 
 use super::msg::{
-    self, ColorRGBA, DistanceArray, Header, JointState, Marker, MarkerArray, Point, SafetyState,
-    TransformStamped, Vector3,
+    self, ColorRGBA, DistanceArray, Header, JointState, Marker, MarkerArray, PairDistanceArray,
+    Point, SafetyState, TransformStamped, Vector3,
 };
 
 impl JointState {
@@ -76,6 +76,38 @@ impl DistanceArray {
             voxels_in_region: u32::try_from(report.voxels_in_region).unwrap_or(u32::MAX),
             map_revision: distances.map_revision,
             latency: 0.0,
+        }
+    }
+}
+
+impl PairDistanceArray {
+    /// The pair distances of `distances` (between `cylinders`, the robot's, in order) as
+    /// `odt_msgs/PairDistanceArray` in `frame_id`, stamped with the joint state they answer.
+    pub fn new(distances: &Distances, cylinders: &[Cylinder], frame_id: &str) -> Self {
+        let name = |i: usize| cylinders.get(i).map_or(String::new(), |c| c.name.clone());
+        let stamp = msg::Time::from_nanos(distances.stamp_ns);
+        Self {
+            header: Header {
+                stamp,
+                frame_id: frame_id.into(),
+            },
+            robots: vec![String::new()],
+            joint_state_stamps: vec![stamp],
+            pairs: distances
+                .pairs
+                .iter()
+                .map(|pair| msg::PairDistance {
+                    cylinder: name(pair.cylinder),
+                    other: pair.other.map_or(String::new(), name),
+                    kind: pair.kind as u8,
+                    status: pair.status as u8,
+                    distance: pair.distance,
+                    in_collision: pair.in_collision,
+                    cylinder_point: pair.points.map_or(Point::NAN, |(p, _)| p.into()),
+                    other_point: pair.points.map_or(Point::NAN, |(_, q)| q.into()),
+                })
+                .collect(),
+            max_distance: distances.margin,
         }
     }
 }

@@ -381,6 +381,49 @@ pub struct DistanceArray {
 }
 ros_message!(DistanceArray, "odt_msgs", "DistanceArray");
 
+/// `odt_msgs/msg/PairDistance`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PairDistance {
+    /// The cylinder's name.
+    pub cylinder: String,
+    /// The nearest cylinder of this kind; empty unless OK.
+    pub other: String,
+    /// ROBOT (0: another robot's) or SELF (1: the same robot's).
+    pub kind: u8,
+    /// OK (0), OUT_OF_RANGE (1: none within the margin) or NO_POSE (2: the cylinder or one of its
+    /// partners of this kind has no pose).
+    pub status: u8,
+    /// To the nearest cylinder of this kind, m; +inf when OUT_OF_RANGE, NaN when NO_POSE, 0 in
+    /// collision.
+    pub distance: f64,
+    /// The two cylinders overlap.
+    pub in_collision: bool,
+    /// The cylinder's point closest to the other, in the array's `header.frame_id`, m; NaN
+    /// unless OK.
+    pub cylinder_point: Point,
+    /// The other's point closest to the cylinder, in the same frame, m; NaN unless OK.
+    pub other_point: Point,
+}
+ros_message!(PairDistance, "odt_msgs", "PairDistance");
+
+/// `odt_msgs/msg/PairDistanceArray`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PairDistanceArray {
+    /// The stamp of the newest joint state combined, and the frame of every point (the world
+    /// frame).
+    pub header: Header,
+    /// The robots whose joint states were combined (`""` for the one robot of `robot.*`).
+    pub robots: Vec<String>,
+    /// The stamp of each robot's joint state, in the order of `robots`.
+    pub joint_state_stamps: Vec<Time>,
+    /// Per cylinder with partners, its nearest partner of each kind: in cylinder order, ROBOT
+    /// before SELF.
+    pub pairs: Vec<PairDistance>,
+    /// The margin in force: cylinders farther away are out of range, m.
+    pub max_distance: f64,
+}
+ros_message!(PairDistanceArray, "odt_msgs", "PairDistanceArray");
+
 /// `odt_msgs/msg/SafetyState`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SafetyState {

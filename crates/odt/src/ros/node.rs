@@ -27,7 +27,8 @@ use super::diagnostics;
 use super::log::{forward_dependency_logs, DependencyLine, DependencyLines, Logger};
 use super::msg::{
     wall_nanos, DiagnosticArray, DistanceArray, Empty, Header, JointState, MarkerArray,
-    ParameterEvent, PointCloud2, SafetyState, SaveMapRequest, SaveMapResponse, TFMessage, Time,
+    PairDistanceArray, ParameterEvent, PointCloud2, SafetyState, SaveMapRequest, SaveMapResponse,
+    TFMessage, Time,
 };
 use super::names::{LogLevel, NameError, NodeNames};
 use super::parameters::{events_publisher, ParameterServers, ParameterTable};
@@ -100,6 +101,8 @@ pub struct JointSample {
 pub trait Outputs {
     /// Publishes on `distances` (in the node's namespace).
     fn distances(&mut self, message: DistanceArray) -> Result<(), String>;
+    /// Publishes on `pair_distances` (in the node's namespace).
+    fn pair_distances(&mut self, message: PairDistanceArray) -> Result<(), String>;
     /// Publishes on `distance_markers` (in the node's namespace).
     fn markers(&mut self, message: MarkerArray) -> Result<(), String>;
     /// Publishes on `/diagnostics`.
@@ -573,6 +576,20 @@ impl<O: Outputs> Node<O> {
                 &format!("distances: could not publish: {e}"),
             );
         }
+        if !distances.pairs.is_empty() {
+            let pairs = PairDistanceArray::new(
+                &distances,
+                self.tracker.robot().cylinders(),
+                &self.world_frame,
+            );
+            if let Err(e) = self.outputs.pair_distances(pairs) {
+                self.log.throttled(
+                    "pair_distances",
+                    LogLevel::Error,
+                    &format!("pair_distances: could not publish: {e}"),
+                );
+            }
+        }
         // The verdict after the distances: neither its computation nor its publication delays
         // theirs.
         self.watched(|tracker, now| tracker.judge(&mut distances, now));
@@ -616,6 +633,7 @@ impl<O: Outputs> Node<O> {
 /// The node's publishers.
 struct Publishers {
     distances: ros2_client::dds::Publisher<DistanceArray>,
+    pair_distances: ros2_client::dds::Publisher<PairDistanceArray>,
     markers: ros2_client::dds::Publisher<MarkerArray>,
     diagnostics: ros2_client::dds::Publisher<DiagnosticArray>,
     /// The `safety` publisher is the timer's too.
@@ -625,6 +643,11 @@ struct Publishers {
 impl Outputs for Publishers {
     fn distances(&mut self, message: DistanceArray) -> Result<(), String> {
         self.distances.publish(message).map_err(|e| e.to_string())
+    }
+    fn pair_distances(&mut self, message: PairDistanceArray) -> Result<(), String> {
+        self.pair_distances
+            .publish(message)
+            .map_err(|e| e.to_string())
     }
     fn markers(&mut self, message: MarkerArray) -> Result<(), String> {
         self.markers.publish(message).map_err(|e| e.to_string())
@@ -696,6 +719,7 @@ fn connect(
     }
     let outputs = Publishers {
         distances: publisher(&mut ros_node, names, "distances", reliable(10))?,
+        pair_distances: publisher(&mut ros_node, names, "pair_distances", reliable(10))?,
         markers: publisher(&mut ros_node, names, "distance_markers", reliable(1))?,
         diagnostics: publisher(&mut ros_node, names, "/diagnostics", reliable(10))?,
         safety: safety.clone(),
@@ -1140,6 +1164,7 @@ mod tests {
     #[derive(Clone, Default)]
     struct Recorder {
         distances: Arc<Mutex<Vec<DistanceArray>>>,
+        pair_distances: Arc<Mutex<Vec<PairDistanceArray>>>,
         diagnostics: Arc<Mutex<Vec<DiagnosticArray>>>,
         safety: Arc<Mutex<Vec<SafetyState>>>,
         /// Refuse the distances, as a full reliable window does.
@@ -1152,6 +1177,10 @@ mod tests {
                 return Err("window full".into());
             }
             self.distances.lock().unwrap().push(message);
+            Ok(())
+        }
+        fn pair_distances(&mut self, message: PairDistanceArray) -> Result<(), String> {
+            self.pair_distances.lock().unwrap().push(message);
             Ok(())
         }
         fn markers(&mut self, _: MarkerArray) -> Result<(), String> {
