@@ -330,6 +330,8 @@ def main():
                          "first rate with and without it")
     ap.add_argument("--cloud-threads", type=int, help="clouds.threads instead of the shipped value")
     ap.add_argument("--margin", type=float, help="distance.max_distance instead of the scenario's margin, m")
+    ap.add_argument("--no-pairs", action="store_true",
+                    help="pairs.self false: no self pairs (on as shipped: every pair of the chains' cylinders)")
     ap.add_argument("--ssm", action="store_true",
                     help="the verdict by speed and separation monitoring (safety.ssm.enabled) instead of the "
                          "constant thresholds")
@@ -355,6 +357,7 @@ def main():
     params.write_text(f"/**:\n  ros__parameters:\n    robot:\n      urdf: {urdf}\n      description: {description}\n"
                       f"    map:\n      resolution: {args.resolution}\n      file: {map_file}\n"
                       f"    distance:\n      max_distance: {margin}\n"
+                      + ("    pairs:\n      self: false\n" if args.no_pairs else "")
                       + ("    safety:\n      ssm:\n        enabled: true\n" if args.ssm else "")
                       + ("    clouds:\n      topics: [/bench/cloud]\n      reliable: true\n      wait: 0.5\n"
                          f"      max_range: {sensor_range(args.scenario)}\n" if args.clouds else "")
@@ -363,6 +366,7 @@ def main():
     steps = trajectory(configs)
     dds = w.Dds()
     results = {"resolution": args.resolution, "margin": margin, "cylinders": len(configs[0]), "ssm": args.ssm,
+               "self_pairs": not args.no_pairs,
                "cloud_threads": args.cloud_threads,
                "odt": args.odt,
                "seconds": args.seconds, "machine": cpu_model(), "cpus": os.cpu_count(), "rates": {}}

@@ -298,24 +298,28 @@ def test_diagnostics_decode_in_rclpy_and_count_every_joint_state(ros, odt):
     assert all(len(r.status) == 1 for r in reports if r.status[0].name == status.name)
 
 
+def ask_with(ros, arm, positions, arrays, header_of, what):
+    """The answer to `positions` and the message of `arrays` (collected by `ros`) stamped as it (`header_of`: a
+    message's header, or None), asked again until one comes: the other topic's writer may match its reader after
+    the first answer was published."""
+    for _ in range(10):
+        message = arm.ask(positions)
+        array = ros.poll(lambda: next((a for a in arrays if (h := header_of(a)) is not None
+                                       and h.stamp == message.header.stamp), None), AGAIN_AFTER)
+        if array is not None:
+            return message, array
+    ros.fail(f"no {what} for any of 10 answered joint states")
+
+
 def test_markers_decode_in_rclpy_one_body_and_one_line_per_cylinder(ros, odt):
     """For an answered joint state: per cylinder a body in the world frame at the reference pose and size, and a
     line between the answer's closest points."""
     arrays = ros.collect(MarkerArray, "/distance_markers", 10)
     arm = odt.arm()
 
-    def markers_of(message):
-        return next((a for a in arrays if a.markers and a.markers[0].header.stamp == message.header.stamp), None)
-
-    # Asked again until an answer's markers come: the markers' writer may match this reader after the first
-    # answer was published (and the node publishes markers at most node.marker_rate).
-    for _ in range(10):
-        message = arm.ask(README_POSE)
-        array = ros.poll(lambda: markers_of(message), AGAIN_AFTER)
-        if array is not None:
-            break
-    else:
-        ros.fail("no markers for any of 10 answered joint states")
+    # The node publishes markers at most node.marker_rate.
+    message, array = ask_with(ros, arm, README_POSE, arrays, lambda a: a.markers[0].header if a.markers else None,
+                              "markers")
     reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, README_POSE)
     assert len(array.markers) == 2 * len(reference)
     greens = []
@@ -354,17 +358,8 @@ def test_self_pairs_in_rclpy_are_the_certified_distances_between_the_arms_own_cy
     arrays = ros.collect(PairDistanceArray, "/pair_distances", 10)
     arm = odt.arm()
 
-    def pairs_of(message):
-        return next((a for a in arrays if a.header.stamp == message.header.stamp), None)
-
     for positions in [README_POSE, HOME, *seeded_poses(3, seed=12)]:
-        for _ in range(10):
-            message = arm.ask(positions)
-            array = ros.poll(lambda: pairs_of(message), AGAIN_AFTER)
-            if array is not None:
-                break
-        else:
-            ros.fail("no pair distances for any of 10 answered joint states")
+        message, array = ask_with(ros, arm, positions, arrays, lambda a: a.header, "pair distances")
         assert array.header.frame_id == WORLD_FRAME and array.max_distance == SHIPPED_MARGIN
         assert list(array.robots) == [""] and list(array.joint_state_stamps) == [message.header.stamp]
         reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)

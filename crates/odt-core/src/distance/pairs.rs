@@ -1,10 +1,10 @@
 //! Distances between cylinders: of one robot to the others' (robot pairs) and to its own that
 //! may collide with it (self pairs), certified as the distances to voxels are.
 //!
-//! A pair's distance is the narrow phase's (`NarrowCylinder::gap_to`): GJK, then alternating
-//! projections between the solids, the two points bounding it from above and the direction
-//! between them from below through both solids' supports. The reported distance is the lower
-//! bound, so never above the true one.
+//! A pair's distance is the narrow phase's (`NarrowCylinder::gap_to`): alternating projections
+//! between the solids, the two points bounding it from above and the direction between them from
+//! below through both solids' supports, and where faces meet at a small angle the closest pair of
+//! the support sets. The reported distance is the lower bound, so never above the true one.
 
 use nalgebra::Point3;
 

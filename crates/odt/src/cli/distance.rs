@@ -56,8 +56,8 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool, pairs: bo
     let robot = tracker.robot();
     let mut out = std::io::stdout().lock();
     if pairs {
-        let message = PairDistanceArray::new(&distances, robot.cylinders(), &robot.world_frame);
         if as_json {
+            let message = PairDistanceArray::new(&distances, robot.cylinders(), &robot.world_frame);
             let document = points_as_arrays(serde_json::to_value(&message)?);
             writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
             return Ok(());
@@ -72,22 +72,16 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool, pairs: bo
             "{:<20} {:<6} {:<13} {:>10}  nearest",
             "cylinder", "kind", "status", "distance"
         )?;
-        for pair in &message.pairs {
-            let kind = match pair.kind {
-                0 => "ROBOT",
-                _ => "SELF",
-            };
-            let status = match pair.status {
-                0 => "OK",
-                1 => "OUT_OF_RANGE",
-                _ => "NO_POSE",
-            };
+        let name = |i: usize| robot.cylinders()[i].name.as_str();
+        for pair in &distances.pairs {
             writeln!(
                 out,
-                "{:<20} {kind:<6} {status:<13} {:>10.6}  {}{}",
-                pair.cylinder,
+                "{:<20} {:<6} {:<13} {:>10.6}  {}{}",
+                name(pair.cylinder),
+                pair.kind.name(),
+                pair.status.name(),
                 pair.distance,
-                pair.other,
+                pair.other.map_or("", name),
                 if pair.in_collision {
                     " IN COLLISION"
                 } else {
