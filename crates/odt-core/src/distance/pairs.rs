@@ -450,7 +450,7 @@ mod tests {
             unsettled += usize::from(!g.settled);
             collisions += usize::from(g.in_collision);
         }
-        // Measured: 11 in 200,000 (bounds about 1e-6 m apart, the lower one reported).
+        // Measured: 11 in 200,000 (bounds 2e-10 to 2e-5 m apart, the lower one reported).
         assert!(
             unsettled * 2000 <= pairs,
             "{unsettled} of {pairs} unsettled"
