@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from geometry import quat_xyzw_to_matrix
+
 
 class Solid:
     def __init__(self, center, axis, radius, half_height):
@@ -24,10 +26,8 @@ class Solid:
 
     @staticmethod
     def from_pose(translation, quaternion_xyzw, radius, half_height):
-        x, y, z, w = quaternion_xyzw
-        # The third column of the rotation: the cylinder's z axis.
-        axis = [2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)]
-        return Solid(translation, axis, radius, half_height)
+        # The rotation's third column: the cylinder's z axis.
+        return Solid(translation, quat_xyzw_to_matrix(quaternion_xyzw)[:, 2], radius, half_height)
 
     def support(self, n):
         along = float(n @ self.a)

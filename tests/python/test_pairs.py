@@ -92,9 +92,8 @@ def test_a_link_the_urdf_lacks_is_an_error_naming_the_parameter(odt_bin, robot_d
     assert "parameter 'pairs.disabled': link 'gripper' is not a link of the robot's URDF" in result.stderr
 
 
-def random_joints(robot_data, rng):
-    robot = yourdfpy.URDF.load(str(robot_data / PANDA), load_meshes=False, build_collision_scene_graph=False,
-                               load_collision_meshes=False).robot
+def random_joints(robot, rng):
+    """Values within the limits of the actuated joints of `robot` (yourdfpy's)."""
     values = {}
     for joint in robot.joints:
         if joint.type in ("revolute", "prismatic") and joint.mimic is None:
@@ -103,11 +102,18 @@ def random_joints(robot_data, rng):
 
 
 def test_each_cylinders_nearest_self_partner_is_the_certified_distance(odt_bin, robot_data):
-    counted = [p for p in odt_pairs(odt_bin, robot_data) if p["counted"]]
+    partners = {}
+    for pair in odt_pairs(odt_bin, robot_data):
+        if pair["counted"]:
+            a, b = pair["cylinders"]
+            partners.setdefault(a, []).append(b)
+            partners.setdefault(b, []).append(a)
+    robot = yourdfpy.URDF.load(str(robot_data / PANDA), load_meshes=False, build_collision_scene_graph=False,
+                               load_collision_meshes=False).robot
     rng = np.random.default_rng(20)
     checked, ok_entries, ambiguous = 0, 0, 0
     for _ in range(3):
-        joints = ",".join(f"{k}={v}" for k, v in random_joints(robot_data, rng).items())
+        joints = ",".join(f"{k}={v}" for k, v in random_joints(robot, rng).items())
         poses = json.loads(run_odt(odt_bin, "robot", "poses", *panda_args(robot_data), "--joints", joints,
                                    "--json").stdout)
         solids = {c["name"]: Solid.from_pose(c["translation"], c["rotation_xyzw"], c["radius"], c["half_height"])
@@ -116,11 +122,6 @@ def test_each_cylinders_nearest_self_partner_is_the_certified_distance(odt_bin, 
                                      "--json").stdout)
         assert message["header"]["frame_id"] == "world" and message["max_distance"] == MARGIN_M
         assert message["robots"] == [""] and len(message["joint_state_stamps"]) == 1
-        partners = {}
-        for pair in counted:
-            a, b = pair["cylinders"]
-            partners.setdefault(a, []).append(b)
-            partners.setdefault(b, []).append(a)
         order = [c["name"] for c in poses["cylinders"] if c["name"] in partners]
         assert [e["cylinder"] for e in message["pairs"]] == order
         # Eight entries a configuration (the reference takes about 0.1 s a pair).

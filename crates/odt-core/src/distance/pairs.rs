@@ -115,16 +115,6 @@ impl CylinderPairs {
         Self { pairs, kinds }
     }
 
-    /// The pairs, each once, the lower index first.
-    pub fn pairs(&self) -> &[(usize, usize, PairKind)] {
-        &self.pairs
-    }
-
-    /// Whether no pair counts.
-    pub fn is_empty(&self) -> bool {
-        self.pairs.is_empty()
-    }
-
     /// Every cylinder's nearest partner of each kind it has partners of, within `margin` m: in
     /// cylinder order, robot before self. `cylinders` in the order the pairs index.
     pub fn nearest(&self, cylinders: &[Option<PlacedCylinder>], margin: f64) -> Vec<PairDistance> {

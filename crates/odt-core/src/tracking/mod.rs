@@ -276,11 +276,6 @@ impl Tracker {
         self.pairs = pairs;
     }
 
-    /// The cylinder pairs whose distances count.
-    pub fn pairs(&self) -> &CylinderPairs {
-        &self.pairs
-    }
-
     /// Every distance from now on comes with a verdict of `policy`.
     pub fn set_safety(&mut self, policy: SafetyPolicy) {
         self.safety = Some(SafetyMonitor::new(policy));
