@@ -22,6 +22,15 @@
       # MoveIt SRDF of the robot: the link pairs of its <disable_collisions> elements are no self pairs (every link it
       # names must be the URDF's); empty: none. Default "".
       srdf: ""
+    robots:
+      # Names of the robots of a cell, each with the parameters robots.NAME.* in place of robot.* and
+      # world_from_root.*; every link, joint and cylinder is then named NAME/... (names: letters, digits and _); []:
+      # the one robot of robot.*. Default [].
+      names: []
+      # With several robots: a robot whose joint states are stamped more than this before the newest robot's, or
+      # arrived more than node.joint_state_timeout before it, has no pose (NO_POSE) until it catches up. Default 0.1
+      # s, >= 0.
+      max_stamp_skew: 0.1
     # Name of the fixed frame of the cell: the frame of every output. Default world, not empty.
     world_frame: world
     # Pose of the robot's root link in the world frame; default identity.

@@ -1,7 +1,7 @@
 # The distance of one robot cylinder to the occupied voxels of the map, in header.frame_id of the DistanceArray.
 uint8 OK=0
 uint8 OUT_OF_RANGE=1   # no occupied voxel within max_distance
-uint8 NO_POSE=2        # a joint this cylinder depends on has never been received
+uint8 NO_POSE=2        # a joint this cylinder depends on has never been received, or its robot's are stale
 uint8 NO_MAP=3         # no map yet
 string cylinder
 string link

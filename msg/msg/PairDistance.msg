@@ -3,7 +3,7 @@ uint8 ROBOT=0          # kind: a cylinder of another robot
 uint8 SELF=1           # kind: a cylinder of the same robot that may collide with it
 uint8 OK=0             # status: a cylinder of this kind within max_distance
 uint8 OUT_OF_RANGE=1   # status: none within max_distance
-uint8 NO_POSE=2        # status: this cylinder or one of its partners of this kind has no pose yet
+uint8 NO_POSE=2        # status: this cylinder or one of its partners of this kind has no pose
 string cylinder
 string other           # the nearest cylinder of this kind; empty unless OK
 uint8 kind

@@ -118,12 +118,12 @@ class Ros:
 
 
 class Arm:
-    """A robot driver's joint-state publisher for the node in `namespace`, and a subscription to that node's
-    distances."""
+    """A robot driver's joint-state publisher (on `topic`) for the node in `namespace`, and a subscription to that
+    node's distances."""
 
-    def __init__(self, ros, namespace="/", qos=10):
+    def __init__(self, ros, namespace="/", qos=10, topic="joint_states"):
         self.ros = ros
-        self.publisher = ros.node.create_publisher(JointState, joined(namespace, "joint_states"), qos)
+        self.publisher = ros.node.create_publisher(JointState, joined(namespace, topic), qos)
         self.answers = ros.collect(DistanceArray, joined(namespace, "distances"), 100)
         self.sent = 0  # joint states published, every one
         # Those sent before the first answer that were not answered: the node's reader may not have matched this

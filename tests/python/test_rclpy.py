@@ -22,6 +22,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profi
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from odt_msgs.msg import CylinderDistance, PairDistance, PairDistanceArray, SafetyState
 from odt_msgs.srv import SaveMap
+from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import Log
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Empty
@@ -377,6 +378,92 @@ def test_self_pairs_in_rclpy_are_the_certified_distances_between_the_arms_own_cy
                      "cylinder_point": point(pair.cylinder_point), "other_point": point(pair.other_point)}
             outcomes.append(check_nearest(entry, solids, partners[pair.cylinder], SHIPPED_MARGIN))
         assert "ambiguous" not in outcomes and "ok" in outcomes, outcomes
+
+
+CELL_NAMESPACE = "/cell3"
+# The right arm faces the left one 2.6 m along x: at the README pose the left arm's forearm meets the right one's
+# flange.
+RIGHT_FROM_WORLD = (2.6, 0.0, math.pi)
+
+
+def cell_params(path):
+    """Two shipped arms, left at the origin and right facing it, no map source; a long joint state timeout and
+    skew, so that only the stamps this test chooses make a robot stale."""
+    x, y, yaw = RIGHT_FROM_WORLD
+    arm = f"        urdf: {SHIPPED_URDF}\n        description: {SHIPPED_DESCRIPTION}\n"
+    path.write_text("/**:\n  ros__parameters:\n    robots:\n      names: [left, right]\n      max_stamp_skew: 2.0\n"
+                    f"      left:\n{arm}      right:\n{arm}        world_from_root:\n"
+                    f"          translation: [{x}, {y}, 0.0]\n          rotation_rpy: [0.0, 0.0, {yaw}]\n"
+                    "    node:\n      joint_state_timeout: 30.0\n")
+    return path
+
+
+def cell_solids(left, right):
+    """The reference's solids of both arms at `left` and `right` (joint values), by the cell's names."""
+    x, y, yaw = RIGHT_FROM_WORLD
+    mount = np.eye(4)
+    mount[:3, :3] = [[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]
+    mount[:3, 3] = [x, y, 0.0]
+    solids = {}
+    for robot, positions, world_from_root in [("left", left, None), ("right", right, mount)]:
+        for c in cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions, world_from_root):
+            pose = c["world_from_cylinder"]
+            solids[f"{robot}/{c['name']}"] = Solid(pose[:3, 3], pose[:3, 2], c["radius"], c["half_height"])
+    return solids
+
+
+def test_two_arms_on_their_own_topics_give_robot_and_self_pairs_and_a_stale_arm_no_pose(ros, nodes):
+    """Two shipped arms facing each other, each on its own joint-state topic: pair_distances combines the newest
+    of each (its stamps say which), every cylinder's nearest of the other arm (ROBOT) and of its own (SELF) is the
+    certified reference's; an arm whose joint states fall behind the other's by more than robots.max_stamp_skew
+    has no pose, on both topics' outputs, until it catches up."""
+    nodes.start("cell3", namespace=CELL_NAMESPACE, params_file=cell_params(nodes.directory / "cell3.yaml"))
+    left = Arm(ros, CELL_NAMESPACE, topic="left/joint_states")
+    right = Arm(ros, CELL_NAMESPACE, topic="right/joint_states")
+    arrays = ros.collect(PairDistanceArray, joined(CELL_NAMESPACE, "pair_distances"), 10)
+    left.ask(HOME)
+    right.ask(HOME)
+    names = [f"{robot}/{c}" for robot in ("left", "right") for c in CYLINDERS]
+    # Partners: every cylinder of the other arm; of its own, all but its neighbours (a chain, no SRDF).
+    partners = {n: {PairDistance.ROBOT: [o for o in names if o.split("/")[0] != n.split("/")[0]],
+                    PairDistance.SELF: [f"{n.split('/')[0]}/{o}" for j, o in enumerate(CYLINDERS)
+                                        if abs(CYLINDERS.index(n.split("/")[1]) - j) > 1]} for n in names}
+    outcomes = []
+    rng = np.random.default_rng(33)
+    for left_pose, right_pose in [(README_POSE, HOME), *zip(seeded_poses(1, seed=31), seeded_poses(1, seed=32))]:
+        asked = left.ask(left_pose)
+        message, array = ask_with(ros, right, right_pose, arrays, lambda a: a.header, "pair distances")
+        assert list(array.robots) == ["left", "right"]
+        assert list(array.joint_state_stamps) == [asked.header.stamp, message.header.stamp]
+        assert [(p.cylinder, p.kind) for p in array.pairs] == [(n, k) for n in names for k in (0, 1)]
+        solids = cell_solids(left_pose, right_pose)
+        # The nearest robot pairs (the ones that decide), and a few more at random: the reference is slow.
+        nearest = sorted((p for p in array.pairs if p.kind == PairDistance.ROBOT), key=lambda p: p.distance)[:3]
+        for pair in nearest + [array.pairs[i] for i in rng.choice(len(array.pairs), size=5, replace=False)]:
+            entry = {"cylinder": pair.cylinder, "other": pair.other, "status": pair.status,
+                     "distance": pair.distance, "in_collision": pair.in_collision,
+                     "cylinder_point": point(pair.cylinder_point), "other_point": point(pair.other_point)}
+            outcomes.append((pair.kind, check_nearest(entry, solids, partners[pair.cylinder][pair.kind],
+                                                      SHIPPED_MARGIN)))
+    assert (PairDistance.ROBOT, "ok") in outcomes and (PairDistance.SELF, "ok") in outcomes, outcomes
+    assert all(o != "ambiguous" for _k, o in outcomes), outcomes
+    # The left arm's joint states run 3 s ahead of the right one's: the right arm has no pose, and no pair of
+    # the two is known; the left arm's own pairs still are.
+    ahead = Time(sec=message.header.stamp.sec + 3, nanosec=message.header.stamp.nanosec)
+    stamp = left.send(README_POSE, stamp=ahead)
+    distances = left.answer(lambda m: m.header.stamp == stamp, "the left arm ahead")
+    status = {d.cylinder: d.status for d in distances.cylinders}
+    assert all((status[n] == CylinderDistance.NO_POSE) == n.startswith("right/") for n in names), status
+    array = ros.spin_until(lambda: next((a for a in arrays if a.header.stamp == stamp), None), "pairs ahead")
+    assert list(array.joint_state_stamps) == [stamp, message.header.stamp]
+    for pair in array.pairs:
+        known = pair.kind == PairDistance.SELF and pair.cylinder.startswith("left/")
+        assert (pair.status != PairDistance.NO_POSE) == known, pair
+    # The right arm catches up (a stamp of its own, 1 ns later, tells its answer from the left arm's): known again.
+    later = ahead.sec * 10**9 + ahead.nanosec + 1
+    stamp = right.send(right_pose, stamp=Time(sec=later // 10**9, nanosec=later % 10**9))
+    distances = right.answer(lambda m: m.header.stamp == stamp, "the right arm caught up")
+    assert all(d.status != CylinderDistance.NO_POSE for d in distances.cylinders), distances
 
 
 def test_rosout_carries_the_nodes_start_up_line(ros, odt):

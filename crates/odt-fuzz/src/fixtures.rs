@@ -66,8 +66,8 @@ fn make() -> Result<Fixtures, String> {
         .map_err(|e| e.to_string())?;
     let declared = schema::declared(&parameters);
     let config = Config::from_parameters(parameters.clone()).map_err(|e| e.to_string())?;
-    let robot = RobotModel::load(&config.robot).map_err(|e| e.to_string())?;
-    let urdf_path = config
+    let robot = config.robots.model().map_err(|e| e.to_string())?;
+    let urdf_path = config.robots.robots[0]
         .robot
         .urdf
         .clone()

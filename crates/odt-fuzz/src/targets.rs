@@ -88,7 +88,11 @@ impl Outputs for Discard {
 fn tracker(f: &Fixtures, robot: RobotModel) -> Tracker {
     let policy = f.config.safety_policy(&robot);
     // The shipped self pairs' rules (no SRDF: nothing to read).
-    let pairs = f.config.pairs.counted(&robot).unwrap_or_default();
+    let pairs = f
+        .config
+        .pairs
+        .counted(&f.config.robots, &robot)
+        .unwrap_or_default();
     let mut tracker = Tracker::new(
         robot,
         f.map.clone(),
@@ -155,6 +159,7 @@ pub fn joint_state(data: &[u8]) {
     let state = cdr::decode::<JointState>(data, "sensor_msgs/msg/JointState");
     let mut node = node(f);
     node.on_joint_states(vec![JointSample {
+        topic: 0,
         state: state.map_err(|e| e.to_string()),
         publisher: Some((vec![1; 16], 1)),
         received_ns: None,

@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 use odt::config::{
     docs, schema, Config, ConfigError, ParamOrigin, ParamValue, Parameters, NODE_NAME,
 };
-use odt::robot::RobotModel;
 
 fn load(text: &str, path: &Path) -> Result<Config, ConfigError> {
     let mut parameters = Parameters::default();
@@ -28,7 +27,7 @@ fn shipped_params_file_loads_the_shipped_robot() {
     let mut parameters = Parameters::default();
     parameters.read_file(&path, NODE_NAME).unwrap();
     let config = Config::from_parameters(parameters).unwrap();
-    let robot = RobotModel::load(&config.robot).unwrap();
+    let robot = config.robots.model().unwrap();
     assert_eq!(robot.world_frame, "world");
     assert_eq!(robot.cylinders().len(), 7);
     assert_eq!(robot.tree().independent_joints().count(), 6);
@@ -52,14 +51,14 @@ fn relative_paths_are_relative_to_the_params_file() {
     )
     .unwrap();
     assert_eq!(
-        config.robot.urdf.as_deref(),
+        config.robots.robots[0].robot.urdf.as_deref(),
         Some(Path::new("/cell/config/robots/r.urdf"))
     );
     assert_eq!(
-        config.robot.description.as_deref(),
+        config.robots.robots[0].robot.description.as_deref(),
         Some(Path::new("/abs/r.xml"))
     );
-    let packages: Vec<_> = config.robot.packages.iter().collect();
+    let packages: Vec<_> = config.robots.robots[0].robot.packages.iter().collect();
     assert_eq!(
         packages,
         [(&"pkg".to_string(), &PathBuf::from("/cell/config/meshes"))]
@@ -70,7 +69,7 @@ fn relative_paths_are_relative_to_the_params_file() {
 fn sections_for_this_node_apply_and_others_do_not() {
     let text = "other_node:\n  ros__parameters:\n    colour: red\n/**:\n  ros__parameters:\n    world_frame: cell\n/robot1/odt:\n  ros__parameters:\n    robot:\n      urdf: r.urdf\n";
     let config = load(text, Path::new("p.yaml")).unwrap();
-    assert_eq!(config.robot.world_frame, "cell");
+    assert_eq!(config.robots.world_frame, "cell");
     assert!(
         error("other_node:\n  ros__parameters:\n    robot.urdf: x\n")
             .contains("no section for node 'odt'")
@@ -97,9 +96,14 @@ fn overrides_replace_file_values() {
         )
         .unwrap();
     let config = Config::from_parameters(parameters).unwrap();
-    assert_eq!(config.robot.world_frame, "b");
+    assert_eq!(config.robots.world_frame, "b");
     assert_eq!(
-        config.robot.world_from_root.translation.vector.as_slice(),
+        config.robots.robots[0]
+            .robot
+            .world_from_root
+            .translation
+            .vector
+            .as_slice(),
         [1.0, 2.5, -3.0]
     );
 }
@@ -223,7 +227,9 @@ fn a_map_only_configuration_loads_and_the_robot_then_asks_for_its_urdf() {
     assert_eq!(config.map.resolution, 0.02);
     assert!(!config.map.static_cad);
     assert!(config.map.cad_models.is_empty());
-    let message = odt::robot::RobotModel::load(&config.robot)
+    let message = config
+        .robots
+        .model()
         .err()
         .map(|e| e.to_string())
         .unwrap_or_default();
@@ -260,7 +266,12 @@ fn the_shipped_file_and_the_configuration_page_are_generated_from_the_schema() {
             "{name} is not in config/params.yaml"
         );
     }
-    for param in schema::SCHEMA {
+    // The shipped file configures one robot by robot.*, which robots.* replaces: the robots'
+    // templates are the two-arm cell's (config/cell/params.yaml, checked below).
+    for param in schema::SCHEMA
+        .iter()
+        .filter(|p| !p.name().starts_with("robots.*."))
+    {
         assert!(
             expanded.iter().any(|(_, p)| p.name() == param.name()),
             "{} has no entry in config/params.yaml",
@@ -321,7 +332,10 @@ fn sections_match_the_fully_qualified_node_name_as_rcl_does() {
             .read_str(text, Path::new("p.yaml"), node)
             .unwrap();
         let config = Config::from_parameters(parameters).unwrap();
-        (config.robot.world_frame, config.robot.urdf.is_some())
+        (
+            config.robots.world_frame,
+            config.robots.robots[0].robot.urdf.is_some(),
+        )
     };
     // `/*/odt` is one namespace token deep; `odt` is the root namespace's; `/robot2/odt` only it.
     assert_eq!(frame("/robot1/odt"), ("world".to_string(), true));
@@ -335,7 +349,7 @@ fn sections_match_the_fully_qualified_node_name_as_rcl_does() {
     assert_eq!(
         Config::from_parameters(parameters)
             .unwrap()
-            .robot
+            .robots
             .world_frame,
         "any"
     );

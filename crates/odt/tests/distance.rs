@@ -761,7 +761,6 @@ fn a_tree_read_from_a_file_is_searched_like_the_one_written() {
 #[test]
 fn query_prints_the_distance_array_of_the_shipped_cell() {
     use odt::config::{Config, Parameters, NODE_NAME};
-    use odt::robot::RobotModel;
     use serde_json::Value;
 
     let root = common::repo();
@@ -787,7 +786,7 @@ fn query_prints_the_distance_array_of_the_shipped_cell() {
     let mut parameters = Parameters::default();
     parameters.read_file(&params, NODE_NAME).expect("params");
     let config = Config::from_parameters(parameters).expect("config");
-    let robot = RobotModel::load(&config.robot).expect("robot");
+    let robot = config.robots.model().expect("robot");
     let (map, _) = OccupancyMap::from_config(&config.map, &mut |_, _, _| {}).expect("map");
     let voxels = occupied_voxels(&map);
     let mut positions = robot.unknown_positions();
@@ -1145,7 +1144,6 @@ fn non_finite_log_odds_in_an_ot_file_are_an_error() {
 #[test]
 fn the_shipped_flange_touching_a_corner_has_one_common_witness() {
     use odt::config::{Config, Parameters, NODE_NAME};
-    use odt::robot::RobotModel;
 
     let root = common::repo();
     let mut parameters = Parameters::default();
@@ -1153,7 +1151,7 @@ fn the_shipped_flange_touching_a_corner_has_one_common_witness() {
         .read_file(&root.join("config/params.yaml"), NODE_NAME)
         .expect("params");
     let config = Config::from_parameters(parameters).expect("config");
-    let robot = RobotModel::load(&config.robot).expect("robot");
+    let robot = config.robots.model().expect("robot");
     let (map, _) = OccupancyMap::from_config(&config.map, &mut |_, _, _| {}).expect("map");
     let mut positions = robot.unknown_positions();
     let joints = [-0.4, 0.05, 0.6, 0.2, 0.8, 0.0];

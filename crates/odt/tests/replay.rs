@@ -27,7 +27,7 @@ fn parse(text: &str) -> Result<JointTrajectory, String> {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("t.csv");
     std::fs::write(&path, text).unwrap();
-    let robot = RobotModel::load(&shipped_config().robot).unwrap();
+    let robot = shipped_config().robots.model().unwrap();
     JointTrajectory::read_csv(&path, &robot).map_err(|e| e.to_string())
 }
 

@@ -707,12 +707,11 @@ fn shipped_robot() -> RobotModel {
     let path = common::repo().join("config/params.yaml");
     let mut parameters = odt::config::Parameters::default();
     parameters.read_file(&path, odt::config::NODE_NAME).unwrap();
-    RobotModel::load(
-        &odt::config::Config::from_parameters(parameters)
-            .unwrap()
-            .robot,
-    )
-    .unwrap()
+    odt::config::Config::from_parameters(parameters)
+        .unwrap()
+        .robots
+        .model()
+        .unwrap()
 }
 
 #[test]

@@ -10,6 +10,7 @@ use nalgebra::Point3;
 
 use super::narrow::NarrowCylinder;
 use super::{PlacedCylinder, Status};
+pub use crate::robot::PairKind;
 
 /// The distance between two cylinders and the closest points.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,26 +42,6 @@ impl CylinderGap {
             other_point: pair.obstacle_point,
             in_collision: pair.in_collision,
             settled,
-        }
-    }
-}
-
-/// Which cylinders a pair joins: of another robot, or of the same robot (the values of
-/// `odt_msgs/PairDistance.kind`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum PairKind {
-    /// A cylinder of another robot.
-    Robot = 0,
-    /// A cylinder of the same robot that may collide with it.
-    Own = 1,
-}
-
-impl PairKind {
-    /// The constant's name in `odt_msgs/PairDistance`: `ROBOT` or `SELF`.
-    pub fn name(self) -> &'static str {
-        match self {
-            PairKind::Robot => "ROBOT",
-            PairKind::Own => "SELF",
         }
     }
 }

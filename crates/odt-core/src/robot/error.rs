@@ -84,6 +84,14 @@ pub enum RobotError {
         /// The defect of the tree.
         message: String,
     },
+    /// The robots of a cell do not make one model (a robot named as the world frame's link).
+    #[error("the cell of robots {robots}: {message}")]
+    Cell {
+        /// The robots' names.
+        robots: String,
+        /// What does not fit.
+        message: String,
+    },
     /// A cylinder larger than any robot's part: beyond it the narrow phase's floats lose the
     /// voxels (parry's GJK fails on a radius of 1e15 m).
     #[error("{path}: cylinder '{cylinder}': radius {radius} m and half height {half_height} m must each be at most {max} m")]

@@ -14,6 +14,7 @@ mod trajectory;
 mod urdf;
 
 use std::collections::HashMap;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
@@ -27,7 +28,7 @@ pub use kinematics::{
     KinematicTree, Mimic, TreeError,
 };
 pub use packages::PackageMap;
-pub use pairs::{Exclusion, OwnPair, PairRules};
+pub use pairs::{Exclusion, PairKind, PairRules, Pairing};
 pub use self_filter::SelfFilter;
 pub use srdf::{DisabledPair, Srdf};
 pub use trajectory::{JointTrajectory, TrajectoryError};
@@ -69,6 +70,37 @@ pub struct RobotModel {
     tree: KinematicTree,
     cylinders: Vec<Cylinder>,
     cylinder_link: Vec<usize>,
+    parts: Vec<RobotPart>,
+}
+
+/// One robot of a model: its name and which of the model's links, joints and cylinders are its.
+/// A model of one robot has one part, named `""`; a cell's model ([`RobotModel::combine`]) one
+/// per robot, whose names prefix its links', joints' and cylinders' names (`NAME/...`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotPart {
+    /// The robot's name; `""` for the one robot of a model not combined.
+    pub name: String,
+    /// The robot's maker and model, from its description.
+    pub brand: String,
+    /// The robot's model.
+    pub model: String,
+    /// Its links, by index in [`KinematicTree::links`].
+    pub links: Range<usize>,
+    /// Its joints, by index in [`KinematicTree::joints`].
+    pub joints: Range<usize>,
+    /// Its cylinders, by index in [`RobotModel::cylinders`].
+    pub cylinders: Range<usize>,
+}
+
+impl RobotPart {
+    /// What the robot's names are prefixed with in the model: `NAME/`, or nothing.
+    pub fn prefix(&self) -> String {
+        if self.name.is_empty() {
+            String::new()
+        } else {
+            format!("{}/", self.name)
+        }
+    }
 }
 
 /// World poses of every link and cylinder for one set of joint positions; `None` where a joint
@@ -143,6 +175,14 @@ impl RobotModel {
                     })
             })
             .collect::<Result<_, _>>()?;
+        let parts = vec![RobotPart {
+            name: String::new(),
+            brand: description.brand.clone(),
+            model: description.model.clone(),
+            links: 0..urdf.tree.links().len(),
+            joints: 0..urdf.tree.joints().len(),
+            cylinders: 0..description.cylinders.len(),
+        }];
         Ok(Self {
             brand: description.brand,
             model: description.model,
@@ -151,7 +191,109 @@ impl RobotModel {
             tree: urdf.tree,
             cylinders: description.cylinders,
             cylinder_link,
+            parts,
         })
+    }
+
+    /// The robots of a cell as one model, each standing at its `world_from_root` in
+    /// `world_frame`: every link, joint and cylinder named `NAME/...` after its robot, the
+    /// robots' roots fixed to one link named after the world frame. Cylinders, links and joints
+    /// keep each robot's order, robot after robot.
+    pub fn combine(
+        world_frame: &str,
+        robots: Vec<(String, RobotModel)>,
+    ) -> Result<Self, RobotError> {
+        let mut links = vec![world_frame.to_string()];
+        let mut joints = Vec::new();
+        let mut mounts = Vec::new();
+        let mut cylinders = Vec::new();
+        let mut cylinder_link = Vec::new();
+        let mut parts = Vec::with_capacity(robots.len());
+        for (name, robot) in &robots {
+            let prefix = format!("{name}/");
+            let named = |n: &str| format!("{prefix}{n}");
+            let (link_start, joint_start, cylinder_start) =
+                (links.len(), joints.len(), cylinders.len());
+            links.extend(robot.tree.links().iter().map(|l| named(l)));
+            joints.extend(robot.tree.joints().iter().map(|j| JointDefinition {
+                name: named(&j.name),
+                parent_link: named(&j.parent_link),
+                child_link: named(&j.child_link),
+                mimic: j.mimic.as_ref().map(|m| Mimic {
+                    leader: named(&m.leader),
+                    ..m.clone()
+                }),
+                ..j.clone()
+            }));
+            // The joint that mounts the robot has a name no robot's joint can have: those all
+            // start with their robot's prefix.
+            mounts.push(JointDefinition {
+                name: format!("{world_frame}->{name}"),
+                kind: JointKind::Fixed,
+                parent_link: world_frame.to_string(),
+                child_link: named(robot.tree.root_link()),
+                parent_from_joint: robot.world_from_root,
+                axis: nalgebra::Vector3::z_axis(),
+                limits: None,
+                mimic: None,
+            });
+            cylinders.extend(robot.cylinders.iter().map(|c| Cylinder {
+                name: named(&c.name),
+                link: named(&c.link),
+                ..c.clone()
+            }));
+            cylinder_link.extend(robot.cylinder_link.iter().map(|l| l + link_start));
+            parts.push(RobotPart {
+                name: name.clone(),
+                brand: robot.brand.clone(),
+                model: robot.model.clone(),
+                links: link_start..links.len(),
+                joints: joint_start..joints.len(),
+                cylinders: cylinder_start..cylinders.len(),
+            });
+        }
+        for (id, cylinder) in cylinders.iter_mut().enumerate() {
+            cylinder.id = id as u32;
+        }
+        joints.extend(mounts);
+        let tree = KinematicTree::new(links, joints).map_err(|e| RobotError::Cell {
+            robots: names_of(&robots),
+            message: e.to_string(),
+        })?;
+        Ok(Self {
+            brand: "robots".into(),
+            model: names_of(&robots),
+            world_frame: world_frame.to_string(),
+            world_from_root: Isometry3::identity(),
+            tree,
+            cylinders,
+            cylinder_link,
+            parts,
+        })
+    }
+
+    /// The robots of the model, each with its share of links, joints and cylinders.
+    pub fn parts(&self) -> &[RobotPart] {
+        &self.parts
+    }
+
+    /// The robot (by index in [`Self::parts`]) a cylinder belongs to.
+    pub fn part_of_cylinder(&self, cylinder: usize) -> usize {
+        self.parts
+            .iter()
+            .position(|p| p.cylinders.contains(&cylinder))
+            .unwrap_or(0)
+    }
+
+    /// The robot (by index in [`Self::parts`]) a joint belongs to; `None` for a joint that
+    /// mounts a robot in a cell.
+    pub fn part_of_joint(&self, joint: usize) -> Option<usize> {
+        self.parts.iter().position(|p| p.joints.contains(&joint))
+    }
+
+    /// The robot (by index in [`Self::parts`]) a link belongs to; `None` for a cell's world link.
+    pub fn part_of_link(&self, link: usize) -> Option<usize> {
+        self.parts.iter().position(|p| p.links.contains(&link))
     }
 
     /// The kinematic tree from the URDF.
@@ -214,6 +356,15 @@ impl RobotModel {
         self.place_into(positions, &mut placement);
         placement
     }
+}
+
+/// The robots' names, as a list in words.
+fn names_of(robots: &[(String, RobotModel)]) -> String {
+    robots
+        .iter()
+        .map(|(name, _)| name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A text file of the robot's, with the path in the error.

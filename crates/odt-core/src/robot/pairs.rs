@@ -1,23 +1,46 @@
-//! Which pairs of one robot's cylinders may collide, as MoveIt's allowed-collision matrix has
-//! it: not cylinders of one rigid body (one link, or links joined by fixed joints), not those of
-//! adjacent bodies (joined by one moving joint) unless asked, and not the link pairs an SRDF's
-//! `<disable_collisions>` or the params file name.
+//! Which pairs of a model's cylinders may collide. Cylinders of different robots always may
+//! (unless the params file says otherwise). Within one robot it is as MoveIt's allowed-collision
+//! matrix has it: not cylinders of one rigid body (one link, or links joined by fixed joints),
+//! not those of adjacent bodies (joined by one moving joint) unless asked, and not the link
+//! pairs the robot's SRDF `<disable_collisions>` or the params file name.
 
 use super::srdf::Srdf;
 use super::{RobotError, RobotModel};
 
-/// What decides which of a robot's own pairs count.
+/// Which cylinders a pair joins: of another robot, or of the same robot (the values of
+/// `odt_msgs/PairDistance.kind`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PairKind {
+    /// A cylinder of another robot.
+    Robot = 0,
+    /// A cylinder of the same robot that may collide with it.
+    Own = 1,
+}
+
+impl PairKind {
+    /// The constant's name in `odt_msgs/PairDistance`: `ROBOT` or `SELF`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairKind::Robot => "ROBOT",
+            PairKind::Own => "SELF",
+        }
+    }
+}
+
+/// What decides which pairs count.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PairRules {
-    /// Count the pairs of adjacent bodies too (MoveIt leaves them out).
+    /// Count the pairs of a robot's adjacent bodies too (MoveIt leaves them out).
     pub adjacent: bool,
-    /// The SRDF whose disabled pairs do not count.
-    pub srdf: Option<Srdf>,
-    /// Link pairs that do not count, from the params file (`pairs.disabled`).
+    /// Per robot, in [`RobotModel::parts`] order, the SRDF whose disabled pairs of its links do
+    /// not count (it names the robot's links as its URDF does, without the robot's prefix).
+    pub srdfs: Vec<Option<Srdf>>,
+    /// Link pairs that do not count, by the model's link names, from the params file
+    /// (`pairs.disabled`).
     pub disabled: Vec<(String, String)>,
 }
 
-/// Why a pair of a robot's cylinders does not count.
+/// Why a pair of cylinders does not count.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Exclusion {
     /// One link, or links joined by fixed joints: they move as one.
@@ -47,23 +70,28 @@ impl Exclusion {
     }
 }
 
-/// A pair of a robot's cylinders (by index, the lower first) and why it does not count, if not.
+/// A pair of cylinders (by index, the lower first), its kind, and why it does not count, if not.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct OwnPair {
+pub struct Pairing {
     /// The two cylinders, by index in [`RobotModel::cylinders`], the lower first.
     pub cylinders: (usize, usize),
+    /// Of two robots, or of one.
+    pub kind: PairKind,
     /// `None` when the pair counts.
     pub excluded: Option<Exclusion>,
 }
 
 impl RobotModel {
-    /// Every pair of the robot's cylinders, in index order, and why it does not count where it
-    /// does not. A link the SRDF or the list names that the URDF lacks is an error: the SRDF
+    /// Every pair of the model's cylinders, in index order, and why it does not count where it
+    /// does not. A link an SRDF or the list names that the model lacks is an error: the SRDF
     /// would be another robot's.
-    pub fn own_pairs(&self, rules: &PairRules) -> Result<Vec<OwnPair>, RobotError> {
+    pub fn pairings(&self, rules: &PairRules) -> Result<Vec<Pairing>, RobotError> {
         let tree = self.tree();
         let links = tree.links();
-        // Each link's body: links joined by fixed joints share one (union-find).
+        let part_of_link: Vec<Option<usize>> =
+            (0..links.len()).map(|l| self.part_of_link(l)).collect();
+        // Each link's body: links of one robot joined by fixed joints share one (union-find).
+        // The joints that mount a cell's robots join no bodies.
         let mut body: Vec<usize> = (0..links.len()).collect();
         fn root(body: &mut [usize], mut i: usize) -> usize {
             while body[i] != i {
@@ -72,14 +100,19 @@ impl RobotModel {
             }
             i
         }
-        let ends = |joint: &super::JointDefinition| {
-            (
-                tree.link_index(&joint.parent_link),
-                tree.link_index(&joint.child_link),
-            )
+        let ends = |joint: &super::JointDefinition| match (
+            tree.link_index(&joint.parent_link),
+            tree.link_index(&joint.child_link),
+        ) {
+            (Some(p), Some(c))
+                if part_of_link[p].is_some() && part_of_link[p] == part_of_link[c] =>
+            {
+                Some((p, c))
+            }
+            _ => None,
         };
         for joint in tree.joints() {
-            if let (super::JointKind::Fixed, (Some(p), Some(c))) = (joint.kind, ends(joint)) {
+            if let (super::JointKind::Fixed, Some((p, c))) = (joint.kind, ends(joint)) {
                 let (rp, rc) = (root(&mut body, p), root(&mut body, c));
                 body[rc] = rp;
             }
@@ -87,7 +120,7 @@ impl RobotModel {
         let bodies: Vec<usize> = (0..links.len()).map(|i| root(&mut body, i)).collect();
         let mut adjacent = std::collections::HashSet::new();
         for joint in tree.joints() {
-            if let (Some(p), Some(c)) = ends(joint) {
+            if let Some((p, c)) = ends(joint) {
                 let (bp, bc) = (bodies[p], bodies[c]);
                 if bp != bc {
                     adjacent.insert((bp.min(bc), bp.max(bc)));
@@ -96,17 +129,20 @@ impl RobotModel {
         }
         // Disabled link pairs, by link index.
         let mut disabled = std::collections::HashMap::new();
-        let link = |name: &str, place: &dyn Fn() -> String| {
-            tree.link_index(name)
+        let link = |name: &str, prefix: &str, place: &dyn Fn() -> String| {
+            tree.link_index(&format!("{prefix}{name}"))
                 .ok_or_else(|| RobotError::UnknownPairLink {
                     place: place(),
                     link: name.to_string(),
                 })
         };
-        if let Some(srdf) = &rules.srdf {
+        for (part, srdf) in self.parts().iter().zip(&rules.srdfs) {
+            let Some(srdf) = srdf else { continue };
+            let prefix = part.prefix();
             for pair in &srdf.disabled {
                 let place = || format!("{}: line {}", srdf.path.display(), pair.line);
-                let (a, b) = (link(&pair.link1, &place)?, link(&pair.link2, &place)?);
+                let a = link(&pair.link1, &prefix, &place)?;
+                let b = link(&pair.link2, &prefix, &place)?;
                 disabled
                     .entry((a.min(b), a.max(b)))
                     .or_insert(Exclusion::Srdf {
@@ -117,7 +153,7 @@ impl RobotModel {
         }
         for (first, second) in &rules.disabled {
             let place = || "parameter 'pairs.disabled'".to_string();
-            let (a, b) = (link(first, &place)?, link(second, &place)?);
+            let (a, b) = (link(first, "", &place)?, link(second, "", &place)?);
             disabled
                 .entry((a.min(b), a.max(b)))
                 .or_insert(Exclusion::Listed);
@@ -128,17 +164,24 @@ impl RobotModel {
             for j in i + 1..cylinder_link.len() {
                 let (li, lj) = (cylinder_link[i], cylinder_link[j]);
                 let (bi, bj) = (bodies[li], bodies[lj]);
-                let excluded = if bi == bj {
+                let kind = if part_of_link[li] == part_of_link[lj] {
+                    PairKind::Own
+                } else {
+                    PairKind::Robot
+                };
+                let own = kind == PairKind::Own;
+                let excluded = if own && bi == bj {
                     Some(Exclusion::SameBody)
                 } else if let Some(reason) = disabled.get(&(li.min(lj), li.max(lj))) {
                     Some(reason.clone())
-                } else if !rules.adjacent && adjacent.contains(&(bi.min(bj), bi.max(bj))) {
+                } else if own && !rules.adjacent && adjacent.contains(&(bi.min(bj), bi.max(bj))) {
                     Some(Exclusion::Adjacent)
                 } else {
                     None
                 };
-                pairs.push(OwnPair {
+                pairs.push(Pairing {
                     cylinders: (i, j),
+                    kind,
                     excluded,
                 });
             }
@@ -194,7 +237,7 @@ mod tests {
     fn by_links(model: &RobotModel, rules: &PairRules) -> Vec<(String, String, String)> {
         let names: Vec<&str> = model.cylinders().iter().map(|c| c.link.as_str()).collect();
         model
-            .own_pairs(rules)
+            .pairings(rules)
             .unwrap()
             .into_iter()
             .map(|p| {
@@ -213,10 +256,10 @@ mod tests {
         let model = arm();
         let rules = PairRules {
             adjacent: false,
-            srdf: Some(srdf(
+            srdfs: vec![Some(srdf(
                 r#"<group name="arm"><chain base_link="base" tip_link="l3"/></group>
                    <disable_collisions link1="l3" link2="base" reason="Never"/>"#,
-            )),
+            ))],
             disabled: vec![("l1".into(), "flange".into())],
         };
         let expected = [
@@ -265,15 +308,89 @@ mod tests {
     }
 
     #[test]
+    fn a_cell_counts_every_pair_of_two_robots_and_each_robots_own_pairs_by_its_rules() {
+        let at = |x: f64| {
+            let mut robot = arm();
+            robot.world_from_root = Isometry3::translation(x, 0.0, 0.0);
+            robot
+        };
+        let cell = RobotModel::combine("world", vec![("a".into(), at(0.0)), ("b".into(), at(1.0))])
+            .unwrap();
+        // Names are prefixed, every robot stands where it was put.
+        assert_eq!(cell.cylinders()[5].name, "b/base");
+        assert_eq!(cell.cylinders()[5].link, "b/base");
+        assert!(cell.tree().joint_index("b/j3").is_some());
+        let mut positions = cell.unknown_positions();
+        cell.set_positions(&mut positions, [("b/j1", 0.0)]).unwrap();
+        let placement = cell.place(&positions);
+        let base = placement.world_from_cylinder[5].unwrap();
+        assert!((base.translation.vector.x - 1.0).abs() < 1e-12);
+        assert!(
+            placement.world_from_cylinder[0].is_some(),
+            "a's base is fixed"
+        );
+        assert!(
+            placement.world_from_cylinder[1].is_none(),
+            "a's j1 is unknown"
+        );
+        // b's SRDF names b's links; the list names the cell's links, across robots too.
+        let rules = PairRules {
+            adjacent: false,
+            srdfs: vec![
+                None,
+                Some(srdf(
+                    r#"<disable_collisions link1="l3" link2="base" reason="Never"/>"#,
+                )),
+            ],
+            disabled: vec![("a/l3".into(), "b/l3".into())],
+        };
+        let pairs = cell.pairings(&rules).unwrap();
+        assert_eq!(pairs.len(), 45);
+        let robot_pairs: Vec<_> = pairs.iter().filter(|p| p.kind == PairKind::Robot).collect();
+        assert_eq!(robot_pairs.len(), 25);
+        // The mount joins no bodies: the two bases are a pair like any other of two robots.
+        let excluded: Vec<_> = robot_pairs
+            .iter()
+            .filter_map(|p| p.excluded.as_ref().map(|e| (p.cylinders, e.describe())))
+            .collect();
+        assert_eq!(excluded, [((4, 9), "listed".to_string())]);
+        let own = |robot: usize| -> Vec<String> {
+            pairs
+                .iter()
+                .filter(|p| {
+                    p.kind == PairKind::Own && cell.part_of_cylinder(p.cylinders.0) == robot
+                })
+                .map(|p| p.excluded.as_ref().map_or(String::new(), |e| e.describe()))
+                .collect()
+        };
+        let alone = |rules: &PairRules| -> Vec<String> {
+            arm()
+                .pairings(rules)
+                .unwrap()
+                .into_iter()
+                .map(|p| p.excluded.map_or(String::new(), |e| e.describe()))
+                .collect()
+        };
+        assert_eq!(own(0), alone(&PairRules::default()));
+        assert_eq!(
+            own(1),
+            alone(&PairRules {
+                srdfs: vec![rules.srdfs[1].clone()],
+                ..PairRules::default()
+            })
+        );
+    }
+
+    #[test]
     fn an_srdf_or_a_list_naming_a_link_the_urdf_lacks_is_an_error() {
         let model = arm();
         let rules = PairRules {
-            srdf: Some(srdf(
+            srdfs: vec![Some(srdf(
                 r#"<disable_collisions link1="l1" link2="gripper" reason="Never"/>"#,
-            )),
+            ))],
             ..PairRules::default()
         };
-        let error = model.own_pairs(&rules).unwrap_err().to_string();
+        let error = model.pairings(&rules).unwrap_err().to_string();
         assert_eq!(
             error,
             "arm.srdf: line 1: link 'gripper' is not a link of the robot's URDF"
@@ -282,7 +399,7 @@ mod tests {
             disabled: vec![("l1".into(), "l9".into())],
             ..PairRules::default()
         };
-        let error = model.own_pairs(&rules).unwrap_err().to_string();
+        let error = model.pairings(&rules).unwrap_err().to_string();
         assert_eq!(
             error,
             "parameter 'pairs.disabled': link 'l9' is not a link of the robot's URDF"

@@ -102,12 +102,9 @@ pub struct Accepted {
     pub warnings: Vec<String>,
 }
 
-/// Sets the joints `input` names into `positions`, all or nothing.
-pub(super) fn apply(
-    robot: &RobotModel,
-    positions: &mut JointPositions,
-    input: &JointInput,
-) -> Result<Accepted, Rejection> {
+/// Checks what a joint state must have whatever robot it is for: one value per name (velocities
+/// and efforts may be empty), not too many names, no name twice.
+pub(super) fn check(input: &JointInput) -> Result<(), Rejection> {
     let names = input.names.len();
     if names > MAX_JOINT_NAMES {
         return Err(Rejection::Lengths(format!(
@@ -124,13 +121,24 @@ pub(super) fn apply(
             return Err(length_error(field, values.len()));
         }
     }
+    let mut seen = HashSet::with_capacity(names);
+    match input.names.iter().find(|name| !seen.insert(name.as_str())) {
+        Some(twice) => Err(Rejection::Duplicate(twice.clone())),
+        None => Ok(()),
+    }
+}
+
+/// Sets the joints `input` names into `positions`, all or nothing.
+pub(super) fn apply(
+    robot: &RobotModel,
+    positions: &mut JointPositions,
+    input: &JointInput,
+) -> Result<Accepted, Rejection> {
+    check(input)?;
+    let names = input.names.len();
     let mut accepted = Accepted::default();
     let mut known = Vec::with_capacity(names);
-    let mut seen = HashSet::with_capacity(names);
     for (name, &value) in input.names.iter().zip(input.positions) {
-        if !seen.insert(name.as_str()) {
-            return Err(Rejection::Duplicate(name.clone()));
-        }
         let movable = robot
             .tree()
             .joint_index(name)

@@ -20,7 +20,7 @@ use crate::distance::{
     PlacedCylinder, Status,
 };
 use crate::map::{MapConfig, MapError, OccupancyMap};
-use crate::robot::{JointPositions, Placement, RobotConfig, RobotError, RobotModel};
+use crate::robot::{JointPositions, Placement, RobotError, RobotModel};
 
 pub use clouds::{
     CloudContext, CloudIntegrator, CloudPolicy, CloudStats, DepthCloud, Integration, JointSource,
@@ -159,6 +159,12 @@ pub struct Distances {
     /// Per cylinder with partners, its nearest partner of each kind ([`Tracker::set_pairs`]);
     /// empty without pairs.
     pub pairs: Vec<PairDistance>,
+    /// Per robot ([`RobotModel::parts`]), the stamp of the joint states its pose combines (the
+    /// oldest of its joints' newest), ns; `None` before any.
+    pub robot_stamps: Vec<Option<i64>>,
+    /// Per robot, why its cylinders have no pose although its joints are known: its joint
+    /// states are stale beside the newest robot's (`None`: not stale).
+    pub stale: Vec<Option<String>>,
 }
 
 /// Start-up failures of the tracker: the robot or the map could not be loaded.
@@ -197,6 +203,11 @@ pub struct Tracker {
     sequences: HashMap<Vec<u8>, i64>,
     /// Per joint of the robot's tree, the stamp of the newest joint state that set it, ns.
     joint_stamps: Vec<Option<i64>>,
+    /// Per joint of the robot's tree, the steady time a joint state last set it, ns.
+    joint_arrivals: Vec<Option<i64>>,
+    /// A robot of several whose joint states are older than the newest robot's by more than
+    /// this has no pose, ns.
+    max_stamp_skew_ns: i64,
     /// After this long with only older joint states, their clock is accepted, ns.
     clock_reset_after_ns: i64,
     /// The verdicts, when a safety policy is set.
@@ -217,16 +228,15 @@ pub struct Tracker {
 const VELOCITY_STEP: f64 = 1e-4;
 
 impl Tracker {
-    /// The robot and the map of the configuration, both loaded now: a bad file is an error.
+    /// A tracker of `robot` on the map of the configuration, loaded now: a bad file is an error.
     /// Returns the warnings of the map's loading too.
     pub fn load(
-        robot: &RobotConfig,
+        robot: RobotModel,
         map: &MapConfig,
         query: DistanceQuery,
         joint_state_timeout: f64,
         now: Now,
     ) -> Result<(Self, Vec<String>), TrackerError> {
-        let robot = RobotModel::load(robot)?;
         let (occupancy, reports) = OccupancyMap::from_config(map, &mut |_, _, _| {})?;
         let warnings = reports
             .iter()
@@ -249,6 +259,8 @@ impl Tracker {
     ) -> Self {
         Self {
             joint_stamps: vec![None; robot.tree().joints().len()],
+            joint_arrivals: vec![None; robot.tree().joints().len()],
+            max_stamp_skew_ns: i64::MAX,
             clock_reset_after_ns: (joint_state_timeout * 1e9).clamp(0.0, i64::MAX as f64) as i64,
             positions: robot.unknown_positions(),
             rates: robot.unknown_positions(),
@@ -274,6 +286,90 @@ impl Tracker {
     /// robot's description): each cylinder's nearest partner of each kind.
     pub fn set_pairs(&mut self, pairs: CylinderPairs) {
         self.pairs = pairs;
+    }
+
+    /// A robot of several whose joint states are stamped more than `seconds` before the newest
+    /// robot's has no pose from now on (nor has one whose joint states arrived more than
+    /// `node.joint_state_timeout` before the newest robot's). Unlimited by default.
+    pub fn set_max_stamp_skew(&mut self, seconds: f64) {
+        self.max_stamp_skew_ns = (seconds * 1e9).clamp(0.0, i64::MAX as f64) as i64;
+    }
+
+    /// Takes a joint state of the robots `robots` (by index in [`RobotModel::parts`]: those on
+    /// one joint-state topic), whose names are the robots' own, without their prefix in the
+    /// model: as [`Self::joint_state`] for the joints of each robot. A name none of them has
+    /// is ignored.
+    pub fn joint_state_of(
+        &mut self,
+        robots: &[usize],
+        input: &JointInput,
+        now: Now,
+    ) -> Result<Accepted, Rejection> {
+        let prefixes: Vec<String> = robots
+            .iter()
+            .filter_map(|&r| self.robot.parts().get(r))
+            .map(|p| p.prefix())
+            .collect();
+        if prefixes.iter().all(String::is_empty) {
+            return self.joint_state(input, now);
+        }
+        if let Err(rejection) = joints::check(input) {
+            self.counters.joint_states_received += 1;
+            self.counters.joint_states_dropped += 1;
+            return Err(rejection);
+        }
+        let repeat = |values: &[f64]| -> Vec<f64> {
+            let n = prefixes.len();
+            if values.is_empty() {
+                Vec::new()
+            } else {
+                values
+                    .iter()
+                    .cycle()
+                    .take(values.len() * n)
+                    .copied()
+                    .collect()
+            }
+        };
+        let names: Vec<String> = prefixes
+            .iter()
+            .flat_map(|p| input.names.iter().map(move |n| format!("{p}{n}")))
+            .collect();
+        let (positions, velocities, efforts) = (
+            repeat(input.positions),
+            repeat(input.velocities),
+            repeat(input.efforts),
+        );
+        let expanded = JointInput {
+            names: &names,
+            positions: &positions,
+            velocities: &velocities,
+            efforts: &efforts,
+            stamp_ns: input.stamp_ns,
+        };
+        // A name is ignored when every robot of the topic ignored it.
+        let unknown = |ignored: &[String]| -> Vec<String> {
+            let ignored: std::collections::HashSet<&str> =
+                ignored.iter().map(String::as_str).collect();
+            input
+                .names
+                .iter()
+                .filter(|n| {
+                    prefixes
+                        .iter()
+                        .all(|p| ignored.contains(format!("{p}{n}").as_str()))
+                })
+                .cloned()
+                .collect()
+        };
+        match self.joint_state(&expanded, now) {
+            Ok(mut accepted) => {
+                accepted.ignored = unknown(&accepted.ignored);
+                Ok(accepted)
+            }
+            Err(Rejection::NoKnownJoint(_)) => Err(Rejection::NoKnownJoint(input.names.to_vec())),
+            Err(rejection) => Err(rejection),
+        }
     }
 
     /// Every distance from now on comes with a verdict of `policy`.
@@ -405,6 +501,9 @@ impl Tracker {
                     if let Some(stamp) = self.joint_stamps.get_mut(j) {
                         *stamp = Some(stamp.map_or(input.stamp_ns, |s| s.max(input.stamp_ns)));
                     }
+                    if let Some(arrival) = self.joint_arrivals.get_mut(j) {
+                        *arrival = Some(now.steady_ns);
+                    }
                 }
                 Ok(accepted)
             }
@@ -496,6 +595,18 @@ impl Tracker {
     /// judged: [`Self::judge`]).
     fn distances_at(&mut self, stamp_ns: i64) -> Distances {
         self.robot.place_into(&self.positions, &mut self.placement);
+        let (robot_stamps, stale) = self.robots_in_step();
+        for (part, _) in self
+            .robot
+            .parts()
+            .iter()
+            .zip(&stale)
+            .filter(|(_, s)| s.is_some())
+        {
+            for c in part.cylinders.clone() {
+                self.placement.world_from_cylinder[c] = None;
+            }
+        }
         let cylinders = PlacedCylinder::place_all(self.robot.cylinders(), &self.placement);
         let by_class = self
             .safety
@@ -519,7 +630,62 @@ impl Tracker {
             margin: self.query.margin,
             classes,
             verdict: None,
+            robot_stamps,
+            stale,
         }
+    }
+
+    /// Per robot, the stamp its pose combines (the oldest of its joints' newest stamps) and,
+    /// with several robots, why it is stale: stamped more than the skew allowed before the
+    /// newest robot, or its joint states arrived more than the joint state timeout before the
+    /// newest robot's.
+    fn robots_in_step(&self) -> (Vec<Option<i64>>, Vec<Option<String>>) {
+        let oldest = |times: &[Option<i64>], joints: std::ops::Range<usize>| {
+            times
+                .get(joints)
+                .and_then(|t| t.iter().flatten().copied().min())
+        };
+        let parts = self.robot.parts();
+        let stamps: Vec<Option<i64>> = parts
+            .iter()
+            .map(|p| oldest(&self.joint_stamps, p.joints.clone()))
+            .collect();
+        let arrivals: Vec<Option<i64>> = parts
+            .iter()
+            .map(|p| oldest(&self.joint_arrivals, p.joints.clone()))
+            .collect();
+        let newest_stamp = stamps.iter().flatten().max().copied();
+        let newest_arrival = arrivals.iter().flatten().max().copied();
+        let stale = parts
+            .iter()
+            .enumerate()
+            .map(|(r, part)| {
+                let (Some(stamp), Some(newest)) = (stamps[r], newest_stamp) else {
+                    return None;
+                };
+                let behind = newest.saturating_sub(stamp);
+                if behind > self.max_stamp_skew_ns {
+                    return Some(format!(
+                        "robot '{}': its joint states are stamped {:.3} s before the newest \
+                        robot's, more than robots.max_stamp_skew",
+                        part.name,
+                        behind as f64 * 1e-9
+                    ));
+                }
+                let waited = newest_arrival
+                    .zip(arrivals[r])
+                    .map_or(0, |(n, a)| n.saturating_sub(a));
+                (waited > self.clock_reset_after_ns).then(|| {
+                    format!(
+                        "robot '{}': no joint state for {:.3} s while other robots' came, more \
+                        than node.joint_state_timeout",
+                        part.name,
+                        waited as f64 * 1e-9
+                    )
+                })
+            })
+            .collect();
+        (stamps, stale)
     }
 
     /// The verdict of `distances` (the last ones answered: at the current positions) at `now`,
@@ -568,19 +734,26 @@ impl Tracker {
                 (cylinder.name.as_str(), observations)
             })
             .collect();
-        let missing_joints: Vec<Vec<String>> = distances
+        let no_pose: Vec<String> = distances
             .report
             .cylinders
             .iter()
             .enumerate()
             .map(|(c, d)| match d.status {
-                Status::NoPose => self
-                    .robot
-                    .joints_moving_cylinder(c)
-                    .filter(|j| self.positions.get(self.robot.tree(), j).is_none())
-                    .map(str::to_string)
-                    .collect(),
-                _ => Vec::new(),
+                Status::NoPose => {
+                    let missing: Vec<&str> = self
+                        .robot
+                        .joints_moving_cylinder(c)
+                        .filter(|j| self.positions.get(self.robot.tree(), j).is_none())
+                        .collect();
+                    let stale = distances.stale.get(self.robot.part_of_cylinder(c));
+                    match (missing.is_empty(), stale.cloned().flatten()) {
+                        (false, _) => format!("joints never received: {}", missing.join(", ")),
+                        (true, Some(stale)) => stale,
+                        (true, None) => String::new(),
+                    }
+                }
+                _ => String::new(),
             })
             .collect();
         let situation = Situation {
@@ -589,7 +762,7 @@ impl Tracker {
                 .max(0.0),
             map_age: now.seconds_since(self.map.updated_ns),
             cylinders: &observations,
-            missing_joints: &missing_joints,
+            no_pose: &no_pose,
         };
         let monitor = self.safety.as_mut()?;
         Some(monitor.assess(&situation, now.steady_ns))
@@ -679,7 +852,7 @@ fn approach_speed(
 #[cfg(test)]
 fn shipped_arm() -> RobotModel {
     let robots = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/robots/kr210");
-    RobotModel::load(&RobotConfig {
+    RobotModel::load(&crate::robot::RobotConfig {
         urdf: Some(robots.join("kr210.urdf")),
         description: Some(robots.join("kr210.xml")),
         packages: crate::robot::PackageMap::default(),
@@ -767,6 +940,175 @@ mod tests {
         assert!(send(&mut tracker, &all, 0.3, 52 * S, S).is_ok());
         assert!(send(&mut tracker, &all, 0.3, 51 * S, S + 1).is_err());
         assert_eq!(tracker.counters().joint_states_older, 3);
+    }
+
+    /// Two shipped arms, `left` at the origin and `right` 6 m along x facing it, every pair of
+    /// the two counted; on a map of one far cell, a skew of 0.1 s and a timeout of 0.5 s.
+    fn cell() -> Tracker {
+        let mut right = shipped_arm();
+        right.world_from_root = Isometry3::new(
+            Vector3::new(6.0, 0.0, 0.0),
+            Vector3::new(0.0, 0.0, std::f64::consts::PI),
+        );
+        let robot = RobotModel::combine(
+            "world",
+            vec![("left".into(), shipped_arm()), ("right".into(), right)],
+        )
+        .unwrap();
+        let pairs = robot.pairings(&Default::default()).unwrap();
+        let counted = pairs
+            .iter()
+            .filter(|p| p.kind == crate::robot::PairKind::Robot)
+            .map(|p| (p.cylinders.0, p.cylinders.1, p.kind));
+        let mut tracker = tracker();
+        // One cell far from both: a map (not NO_MAP) with nothing within the margin.
+        let mut map = OccupancyMap::new(0.1, OccupancyParams::default()).unwrap();
+        map.insert_point_hits(&[nalgebra::Point3::new(20.0, 20.0, 20.0)], true);
+        let config = tracker.map_config.clone();
+        tracker = Tracker::new(robot, map, &config, tracker.query, 0.5, Now::at(0));
+        tracker.set_pairs(CylinderPairs::new(
+            tracker.robot().cylinders().len(),
+            counted,
+        ));
+        tracker.set_max_stamp_skew(0.1);
+        tracker
+    }
+
+    const ARM: [&str; 6] = [
+        "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+    ];
+
+    /// A joint state of `robots` (by index), all joints of the arm at 0, stamped `stamp_ns`,
+    /// handled at steady `at_ns`.
+    fn send_to(tracker: &mut Tracker, robots: &[usize], stamp_ns: i64, at_ns: i64) -> Accepted {
+        let names: Vec<String> = ARM.iter().map(|n| n.to_string()).collect();
+        let input = JointInput {
+            names: &names,
+            positions: &[0.0; 6],
+            velocities: &[],
+            efforts: &[],
+            stamp_ns,
+        };
+        tracker
+            .joint_state_of(robots, &input, Now::at(at_ns))
+            .unwrap()
+    }
+
+    #[test]
+    fn each_robot_takes_its_own_joints_and_is_stale_beyond_the_skew_or_the_timeout() {
+        let mut tracker = cell();
+        let parts = tracker.robot().parts().to_vec();
+        assert_eq!(parts.len(), 2);
+        let (left, right) = (parts[0].cylinders.clone(), parts[1].cylinders.clone());
+        assert!(tracker.robot().cylinders()[right.start]
+            .name
+            .starts_with("right/"));
+        // Only the left arm's joints: the right one has no pose, its pairs neither.
+        send_to(&mut tracker, &[0], 10 * S, 0);
+        let distances = tracker.answer(1, 10 * S);
+        assert_eq!(distances.robot_stamps, [Some(10 * S), None]);
+        let status = |d: &Distances, c: usize| d.report.cylinders[c].status;
+        assert!(left
+            .clone()
+            .all(|c| status(&distances, c) == Status::OutOfRange));
+        // (Its base, fixed to its root, stands where it was put.)
+        let moving = |c: &usize| tracker.robot().joints_moving_cylinder(*c).next().is_some();
+        assert!(right
+            .clone()
+            .filter(moving)
+            .all(|c| status(&distances, c) == Status::NoPose));
+        assert!(right.clone().any(|c| !moving(&c)));
+        // The left arm's nearest of the right one is not known: NO_POSE, not a guess.
+        let of_left: Vec<_> = distances
+            .pairs
+            .iter()
+            .filter(|p| left.contains(&p.cylinder))
+            .collect();
+        assert_eq!(of_left.len(), left.len());
+        assert!(of_left.iter().all(|p| p.status == Status::NoPose));
+        // Both, within the skew: every pair of the two is measured; the arms face each other
+        // 6 m apart, beyond the margin.
+        send_to(&mut tracker, &[1], 10 * S - S / 20, S / 100);
+        let distances = tracker.answer(1, 10 * S - S / 20);
+        assert!(distances.stale.iter().all(Option::is_none));
+        assert!(right
+            .clone()
+            .all(|c| status(&distances, c) == Status::OutOfRange));
+        assert!(distances
+            .pairs
+            .iter()
+            .all(|p| p.status == Status::OutOfRange && p.kind == crate::robot::PairKind::Robot));
+        assert_eq!(distances.pairs.len(), left.len() + right.len());
+        // The left arm runs 0.2 s ahead: the right one is stale, said why.
+        send_to(&mut tracker, &[0], 10 * S + S / 5, S / 50);
+        let distances = tracker.answer(1, 10 * S + S / 5);
+        let why = distances.stale[1].clone().unwrap();
+        assert!(
+            why.contains("robot 'right'") && why.contains("robots.max_stamp_skew"),
+            "{why}"
+        );
+        assert!(distances.stale[0].is_none());
+        assert!(right
+            .clone()
+            .all(|c| status(&distances, c) == Status::NoPose));
+        assert!(left
+            .clone()
+            .all(|c| status(&distances, c) == Status::OutOfRange));
+        // One message for both (one topic): both current again.
+        send_to(&mut tracker, &[0, 1], 10 * S + S / 4, S / 40);
+        let distances = tracker.answer(1, 10 * S + S / 4);
+        assert!(distances.stale.iter().all(Option::is_none));
+        // Stamps in step, but the right arm's came 0.6 s before the left's: stale by the timeout.
+        send_to(&mut tracker, &[1], 11 * S, S);
+        send_to(&mut tracker, &[0], 11 * S, S + 6 * S / 10);
+        let distances = tracker.answer(1, 11 * S);
+        let why = distances.stale[1].clone().unwrap();
+        assert!(why.contains("node.joint_state_timeout"), "{why}");
+    }
+
+    #[test]
+    fn a_topic_of_several_robots_ignores_only_names_none_of_them_has() {
+        let mut tracker = cell();
+        let names: Vec<String> = ["joint_1", "gripper"]
+            .iter()
+            .map(|n| n.to_string())
+            .collect();
+        let input = JointInput {
+            names: &names,
+            positions: &[0.1, 0.2],
+            velocities: &[],
+            efforts: &[],
+            stamp_ns: S,
+        };
+        let accepted = tracker.joint_state_of(&[0, 1], &input, Now::at(0)).unwrap();
+        assert_eq!(accepted.ignored, ["gripper"]);
+        let tree = tracker.robot().tree();
+        for joint in ["left/joint_1", "right/joint_1"] {
+            assert_eq!(tracker.positions.get(tree, joint), Some(0.1));
+        }
+        // A name given twice is refused as given, not as the robots' copies.
+        let twice: Vec<String> = ["joint_1", "joint_1"]
+            .iter()
+            .map(|n| n.to_string())
+            .collect();
+        let input = JointInput {
+            names: &twice,
+            ..input
+        };
+        let refused = tracker
+            .joint_state_of(&[0, 1], &input, Now::at(1))
+            .unwrap_err();
+        assert_eq!(refused, Rejection::Duplicate("joint_1".into()));
+        let none: Vec<String> = vec!["gripper".into()];
+        let input = JointInput {
+            names: &none,
+            positions: &[0.0],
+            ..input
+        };
+        let refused = tracker
+            .joint_state_of(&[1], &input, Now::at(2))
+            .unwrap_err();
+        assert_eq!(refused, Rejection::NoKnownJoint(vec!["gripper".into()]));
     }
 
     #[test]

@@ -295,8 +295,9 @@ pub struct Situation<'a> {
     pub map_age: f64,
     /// Per cylinder in description order, its name and its observations (one per class).
     pub cylinders: &'a [(&'a str, Vec<Observation>)],
-    /// The independent joints never received, per cylinder without a pose, for the reasons.
-    pub missing_joints: &'a [Vec<String>],
+    /// Why, per cylinder without a pose (joints never received, a robot's joint states stale),
+    /// for the reasons; empty where not known.
+    pub no_pose: &'a [String],
 }
 
 /// A verdict, as `odt_msgs/SafetyState` carries it.
@@ -422,16 +423,10 @@ impl SafetyMonitor {
             if !unknown.is_empty() {
                 state = state.worst(SafetyState::Unknown);
             }
-            let missing = situation
-                .missing_joints
-                .get(index)
-                .filter(|m| !m.is_empty());
+            let why = situation.no_pose.get(index).filter(|m| !m.is_empty());
             for reason in unknown {
-                verdict.reasons.push(match (reason, missing) {
-                    (Unverified::NoPose, Some(joints)) => format!(
-                        "{name}: no pose (joints never received: {})",
-                        joints.join(", ")
-                    ),
+                verdict.reasons.push(match (reason, why) {
+                    (Unverified::NoPose, Some(why)) => format!("{name}: no pose ({why})"),
                     (reason, _) => format!("{name}: {}", reason.text(&self.policy)),
                 });
             }
@@ -776,7 +771,7 @@ mod tests {
             joint_state_age: 0.0,
             map_age: 0.0,
             cylinders: &cylinders,
-            missing_joints: &[],
+            no_pose: &[],
         };
         monitor.assess(&situation, (at_s * 1e9) as i64)
     }
@@ -861,7 +856,7 @@ mod tests {
             joint_state_age: 0.0,
             map_age: 0.0,
             cylinders: &empty,
-            missing_joints: &[],
+            no_pose: &[],
         };
         assert_eq!(
             monitor.assess(&situation, 100_000_000).state,
@@ -914,7 +909,7 @@ mod tests {
             joint_state_age: 0.0,
             map_age: 0.0,
             cylinders: &cylinders,
-            missing_joints: &[],
+            no_pose: &[],
         };
         // At rest: S_p = 1.6 * 0.4 + Z_r = 0.66 static (warning 0.86: 0.9 is OK), sensed
         // 0.81 + 0.2 = 1.01 >= the margin 1.0: out of range proves nothing.

@@ -96,7 +96,7 @@ impl ConfigArgs {
         for entry in &self.packages {
             let (name, dir) =
                 PackageMap::parse_entry(entry).map_err(|e| anyhow::anyhow!("--package {e}"))?;
-            config.robot.packages.insert(name, dir);
+            config.robots.add_package(name, dir);
         }
         Ok(config)
     }

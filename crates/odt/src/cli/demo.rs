@@ -93,7 +93,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
     let parameters = with_file.parameters()?;
     let declared = crate::config::schema::declared(&parameters);
     let config = Config::from_parameters(parameters)?;
-    let robot = RobotModel::load(&config.robot)?;
+    let robot = config.robots.model()?;
     config
         .safety
         .check_cylinders(robot.cylinders().iter().map(|c| c.name.as_str()))?;

@@ -57,14 +57,14 @@ pub fn query(config: &Config, joints: &[(String, f64)], as_json: bool, pairs: bo
     let mut out = std::io::stdout().lock();
     if pairs {
         if as_json {
-            let message = PairDistanceArray::new(&distances, robot.cylinders(), &robot.world_frame);
+            let message = PairDistanceArray::new(&distances, robot, &robot.world_frame);
             let document = points_as_arrays(serde_json::to_value(&message)?);
             writeln!(out, "{}", serde_json::to_string_pretty(&document)?)?;
             return Ok(());
         }
         writeln!(
             out,
-            "{} {}: self pairs within {} m, frame '{}'",
+            "{} {}: pairs within {} m, frame '{}'",
             robot.brand, robot.model, config.distance.margin, robot.world_frame
         )?;
         writeln!(

@@ -12,7 +12,7 @@ use serde_json::json;
 use crate::config::Config;
 use crate::map::{Aabb, MapStats, OccupancyMap};
 use crate::pcd::read_pcd;
-use crate::robot::{RobotModel, SelfFilter};
+use crate::robot::SelfFilter;
 
 /// A progress bar on stderr for the triangles of each CAD model; hidden when stderr is not a
 /// terminal.
@@ -127,7 +127,7 @@ pub fn insert(config: &Config, request: &InsertRequest) -> Result<()> {
     map.set_protect_static(config.map.static_cad);
     let mut cloud = read_pcd(request.pcd)?;
     if let Some(joints) = &request.self_filter {
-        let robot = RobotModel::load(&config.robot)?;
+        let robot = config.robots.model()?;
         let mut positions = robot.unknown_positions();
         let warnings = robot
             .set_positions(&mut positions, joints.iter().map(|(n, v)| (n.as_str(), *v)))

@@ -115,7 +115,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         }
         Recording::Csv(path) => {
             // The trajectory is checked against the robot before anything else is loaded.
-            let robot = crate::robot::RobotModel::load(&config.robot)?;
+            let robot = config.robots.model()?;
             let trajectory = JointTrajectory::read_csv(path, &robot)?;
             let bar = progress_bar(trajectory.samples.len() as u64, "samples");
             let counter = bar.clone();

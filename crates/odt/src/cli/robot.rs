@@ -8,7 +8,7 @@ use nalgebra::Isometry3;
 use serde_json::{json, Value};
 
 use crate::config::Config;
-use crate::robot::{derive_description, RobotError, RobotModel, UrdfRobot};
+use crate::robot::{derive_description, RobotError, UrdfRobot};
 
 use super::args::parse_joints;
 
@@ -23,10 +23,11 @@ fn pose_json(pose: &Option<Isometry3<f64>>) -> (Value, Value) {
     }
 }
 
-/// `odt robot pairs`: every pair of the robot's cylinders, counted as a self pair or why not.
+/// `odt robot pairs`: every pair of the robots' cylinders, of one robot (SELF) or of two
+/// (ROBOT), counted or why not.
 pub fn pairs(config: &Config, as_json: bool) -> Result<()> {
-    let robot = RobotModel::load(&config.robot)?;
-    let pairs = robot.own_pairs(&config.pairs.rules()?)?;
+    let robot = config.robots.model()?;
+    let pairs = robot.pairings(&config.pairs.rules(&config.robots)?)?;
     let cylinders = robot.cylinders();
     let mut out = std::io::stdout().lock();
     if as_json {
@@ -37,6 +38,7 @@ pub fn pairs(config: &Config, as_json: bool) -> Result<()> {
                 json!({
                     "cylinders": [a.name, b.name],
                     "links": [a.link, b.link],
+                    "kind": p.kind.name(),
                     "counted": p.excluded.is_none(),
                     "why": p.excluded.as_ref().map(|e| e.describe()).unwrap_or_default(),
                 })
@@ -54,7 +56,7 @@ pub fn pairs(config: &Config, as_json: bool) -> Result<()> {
         if config.pairs.enabled {
             ""
         } else {
-            " (pairs.self is false: none computed)"
+            " (pairs.self is false: no SELF pair computed)"
         }
     )?;
     for p in &pairs {
@@ -63,14 +65,20 @@ pub fn pairs(config: &Config, as_json: bool) -> Result<()> {
             .excluded
             .as_ref()
             .map_or("counted".to_string(), |e| e.describe());
-        writeln!(out, "{:<20} {:<20} {why}", a.name, b.name)?;
+        writeln!(
+            out,
+            "{:<20} {:<20} {:<6} {why}",
+            a.name,
+            b.name,
+            p.kind.name()
+        )?;
     }
     Ok(())
 }
 
 /// `odt robot poses`: every link's and cylinder's pose for one set of joint values.
 pub fn poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
-    let robot = RobotModel::load(&config.robot)?;
+    let robot = config.robots.model()?;
     let mut out = std::io::stdout().lock();
     let positions = super::joint_positions(&robot, &parse_joints(joints)?)?;
     let placement = robot.place(&positions);
@@ -155,8 +163,16 @@ pub fn poses(config: &Config, joints: &str, as_json: bool) -> Result<()> {
 
 /// Derives cylinders from the URDF; a description in the configuration is not read.
 pub fn cylinders(config: &Config, out: &Path) -> Result<()> {
-    let urdf = UrdfRobot::read(config.robot.urdf.as_ref().ok_or(RobotError::NoUrdf)?)?;
-    let description = derive_description(&urdf, &config.robot.packages, config.robot.mesh_padding)?;
+    let robot = match config.robots.robots.as_slice() {
+        [one] => &one.robot,
+        _ => anyhow::bail!(
+            "robots.names lists {} robots: derive each one's cylinders with a params file (or \
+            flags) of that robot alone",
+            config.robots.robots.len()
+        ),
+    };
+    let urdf = UrdfRobot::read(robot.urdf.as_ref().ok_or(RobotError::NoUrdf)?)?;
+    let description = derive_description(&urdf, &robot.packages, robot.mesh_padding)?;
     description.write(out)?;
     eprintln!(
         "odt: wrote {} cylinders of '{}' to {}",

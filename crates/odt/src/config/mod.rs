@@ -14,11 +14,11 @@ pub use params::{resolve_path, ParamOrigin, ParamReader, ParamValue, Parameters}
 
 use schema::Param;
 
-use crate::distance::{CylinderPairs, DistanceQuery, Method, PairKind};
+use crate::distance::{CylinderPairs, DistanceQuery, Method};
 use crate::map::{
     Aabb, CadMode, CadModel, CloudFilter, MapConfig, OccupancyModel, OccupancyParams,
 };
-use crate::robot::{PackageMap, PairRules, RobotConfig, RobotError, RobotModel, Srdf};
+use crate::robot::{PackageMap, PairKind, PairRules, RobotConfig, RobotError, RobotModel, Srdf};
 use crate::tracking::{
     CloudIntegrator, CloudPolicy, Now, SafetyPolicy, Ssm, Tracker, TrackerError,
 };
@@ -85,8 +85,8 @@ pub enum ConfigError {
 /// Everything ODT is configured with.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
-    /// The robot: its URDF, its cylinders, its packages, the world frame and its pose in it.
-    pub robot: RobotConfig,
+    /// The robots: each one's URDF, cylinders, packages and pose in the world frame.
+    pub robots: RobotsConfig,
     /// The map: its resolution and occupancy model, the initial map file and the CAD models.
     pub map: MapConfig,
     /// The distance query: the margin and the method.
@@ -101,41 +101,106 @@ pub struct Config {
     pub pairs: PairsConfig,
 }
 
-/// The self pairs: whether they are computed, and which count.
+/// The robots of the cell: the one of `robot.*`, or those of `robots.names`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotsConfig {
+    /// The name of the fixed frame of the cell, the frame of every output.
+    pub world_frame: String,
+    /// Each robot, in the order of `robots.names` (one, named `""`, for `robot.*`).
+    pub robots: Vec<RobotEntry>,
+    /// With several robots, a robot's joint states this far behind the newest robot's leave it
+    /// without a pose, s.
+    pub max_stamp_skew: f64,
+}
+
+/// One robot of the cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotEntry {
+    /// Its name, the prefix of its names in the cell (`""` for the one robot of `robot.*`).
+    pub name: String,
+    /// Its URDF, cylinders, packages and pose.
+    pub robot: RobotConfig,
+    /// Its MoveIt SRDF, whose disabled pairs are no self pairs.
+    pub srdf: Option<PathBuf>,
+    /// Its joint-states topic (relative names resolve against the node's namespace).
+    pub joint_states: String,
+}
+
+impl RobotsConfig {
+    /// The robots as one model, loaded now: the one robot as it is, several combined, each
+    /// one's names prefixed with its own ([`RobotModel::combine`]).
+    pub fn model(&self) -> Result<RobotModel, RobotError> {
+        match self.robots.as_slice() {
+            [one] if one.name.is_empty() => RobotModel::load(&one.robot),
+            robots => RobotModel::combine(
+                &self.world_frame,
+                robots
+                    .iter()
+                    .map(|r| Ok((r.name.clone(), RobotModel::load(&r.robot)?)))
+                    .collect::<Result<_, RobotError>>()?,
+            ),
+        }
+    }
+
+    /// Every joint-states topic, with the robots (by index) that listen to it.
+    pub fn joint_state_topics(&self) -> Vec<(String, Vec<usize>)> {
+        let mut topics: Vec<(String, Vec<usize>)> = Vec::new();
+        for (index, robot) in self.robots.iter().enumerate() {
+            match topics.iter_mut().find(|(t, _)| *t == robot.joint_states) {
+                Some((_, robots)) => robots.push(index),
+                None => topics.push((robot.joint_states.clone(), vec![index])),
+            }
+        }
+        topics
+    }
+
+    /// Adds a package map entry to every robot (the command line's `--package`).
+    pub fn add_package(&mut self, name: String, dir: PathBuf) {
+        for robot in &mut self.robots {
+            robot.robot.packages.insert(name.clone(), dir.clone());
+        }
+    }
+}
+
+/// Which pairs of cylinders are computed, and which count.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairsConfig {
     /// Self distances are computed (`pairs.self`).
     pub enabled: bool,
     /// Pairs of adjacent bodies count (`pairs.adjacent`).
     pub adjacent: bool,
-    /// Link pairs that do not count (`pairs.disabled`).
+    /// Link pairs that do not count (`pairs.disabled`), by the model's link names.
     pub disabled: Vec<(String, String)>,
-    /// The SRDF whose disabled pairs do not count (`robot.srdf`).
-    pub srdf: Option<PathBuf>,
 }
 
 impl PairsConfig {
-    /// The rules these give, the SRDF read now.
-    pub fn rules(&self) -> Result<PairRules, RobotError> {
+    /// The rules these give for `robots`, their SRDFs read now.
+    pub fn rules(&self, robots: &RobotsConfig) -> Result<PairRules, RobotError> {
         Ok(PairRules {
             adjacent: self.adjacent,
-            srdf: self.srdf.as_deref().map(Srdf::read).transpose()?,
+            srdfs: robots
+                .robots
+                .iter()
+                .map(|r| r.srdf.as_deref().map(Srdf::read).transpose())
+                .collect::<Result<_, _>>()?,
             disabled: self.disabled.clone(),
         })
     }
 
-    /// The counted self pairs of `robot` (none when self distances are off).
-    pub fn counted(&self, robot: &RobotModel) -> Result<CylinderPairs, RobotError> {
-        if !self.enabled {
-            return Ok(CylinderPairs::default());
-        }
-        let pairs = robot.own_pairs(&self.rules()?)?;
+    /// The counted pairs of `model` (loaded from `robots`): every robot pair, and the self
+    /// pairs unless self distances are off.
+    pub fn counted(
+        &self,
+        robots: &RobotsConfig,
+        model: &RobotModel,
+    ) -> Result<CylinderPairs, RobotError> {
+        let pairs = model.pairings(&self.rules(robots)?)?;
         Ok(CylinderPairs::new(
-            robot.cylinders().len(),
+            model.cylinders().len(),
             pairs
                 .into_iter()
-                .filter(|p| p.excluded.is_none())
-                .map(|p| (p.cylinders.0, p.cylinders.1, PairKind::Own)),
+                .filter(|p| p.excluded.is_none() && (self.enabled || p.kind == PairKind::Robot))
+                .map(|p| (p.cylinders.0, p.cylinders.1, p.kind)),
         ))
     }
 }
@@ -255,12 +320,13 @@ impl Config {
     /// Its verdicts follow the safety policy of the configuration.
     pub fn tracker(&self, now: Now) -> Result<(Tracker, Vec<String>), TrackerError> {
         let timeout = self.node.joint_state_timeout;
-        let (mut tracker, warnings) =
-            Tracker::load(&self.robot, &self.map, self.distance, timeout, now)?;
+        let robot = self.robots.model()?;
+        let pairs = self.pairs.counted(&self.robots, &robot)?;
+        let (mut tracker, warnings) = Tracker::load(robot, &self.map, self.distance, timeout, now)?;
         let policy = self.safety_policy(tracker.robot());
         tracker.set_safety(policy);
-        let pairs = self.pairs.counted(tracker.robot())?;
         tracker.set_pairs(pairs);
+        tracker.set_max_stamp_skew(self.robots.max_stamp_skew);
         Ok((tracker, warnings))
     }
 
@@ -287,7 +353,7 @@ impl Config {
     pub fn cloud_integrator(&self, robot: RobotModel) -> CloudIntegrator {
         CloudIntegrator {
             policy: self.clouds.policy.clone(),
-            world_frame: self.robot.world_frame.clone(),
+            world_frame: self.robots.world_frame.clone(),
             robot,
             self_filter_padding: self.map.self_filter_padding,
         }
@@ -297,22 +363,7 @@ impl Config {
     /// unknown.
     pub fn from_parameters(parameters: Parameters) -> Result<Self, ConfigError> {
         let mut p = parameters.reader();
-        let urdf = p.read(&schema::ROBOT_URDF)?;
-        let description = p.read(&schema::ROBOT_DESCRIPTION)?;
-        let mut packages = PackageMap::default();
-        for entry in p.read(&schema::ROBOT_PACKAGES)? {
-            let (name, dir) = PackageMap::parse_entry(&entry)
-                .map_err(|message| p.refuse(schema::ROBOT_PACKAGES.name, message))?;
-            let origin = p.origin(schema::ROBOT_PACKAGES.name);
-            packages.insert(name, resolve_path(&dir.to_string_lossy(), &origin));
-        }
-        let mesh_padding = p.read(&schema::ROBOT_MESH_PADDING)?;
-        let srdf = p.read(&schema::ROBOT_SRDF)?;
-        let world_frame = p.read(&schema::WORLD_FRAME)?;
-        let world_from_root = pose(
-            p.read(&schema::WORLD_FROM_ROOT_TRANSLATION)?,
-            p.read(&schema::WORLD_FROM_ROOT_ROTATION)?,
-        );
+        let robots = robots_config(&mut p)?;
         let map = map_config(&mut p)?;
         let distance = distance_query(&mut p)?;
         let mut disabled = Vec::new();
@@ -331,21 +382,13 @@ impl Config {
             enabled: p.read(&schema::PAIRS_SELF)?,
             adjacent: p.read(&schema::PAIRS_ADJACENT)?,
             disabled,
-            srdf,
         };
         let node = node_config(&mut p)?;
         let clouds = cloud_config(&mut p)?;
         let safety = safety_config(&mut p, distance.margin)?;
         p.finish()?;
         Ok(Self {
-            robot: RobotConfig {
-                urdf,
-                description,
-                packages,
-                mesh_padding,
-                world_frame,
-                world_from_root,
-            },
+            robots,
             map,
             distance,
             node,
@@ -558,6 +601,131 @@ fn distance_query(p: &mut ParamReader) -> Result<DistanceQuery, ConfigError> {
 }
 
 /// A pose from a translation (m) and roll, pitch, yaw (rad).
+/// The robots: the one of `robot.*` and `world_from_root.*`, or each of `robots.names` by its
+/// `robots.NAME.*` (then no `robot.*` may be set: it would be ignored).
+fn robots_config(p: &mut ParamReader) -> Result<RobotsConfig, ConfigError> {
+    let world_frame = p.read(&schema::WORLD_FRAME)?;
+    let names = p.read(&schema::ROBOTS_NAMES)?;
+    let max_stamp_skew = p.read(&schema::ROBOTS_MAX_STAMP_SKEW)?;
+    let single = [
+        schema::ROBOT_URDF.name,
+        schema::ROBOT_DESCRIPTION.name,
+        schema::ROBOT_PACKAGES.name,
+        schema::ROBOT_MESH_PADDING.name,
+        schema::ROBOT_SRDF.name,
+        schema::WORLD_FROM_ROOT_TRANSLATION.name,
+        schema::WORLD_FROM_ROOT_ROTATION.name,
+    ];
+    if names.is_empty() {
+        let listed = p.read(&schema::ROBOT_PACKAGES)?;
+        let packages = packages(p, schema::ROBOT_PACKAGES.name, listed)?;
+        let robot = RobotConfig {
+            urdf: p.read(&schema::ROBOT_URDF)?,
+            description: p.read(&schema::ROBOT_DESCRIPTION)?,
+            packages,
+            mesh_padding: p.read(&schema::ROBOT_MESH_PADDING)?,
+            world_frame: world_frame.clone(),
+            world_from_root: pose(
+                p.read(&schema::WORLD_FROM_ROOT_TRANSLATION)?,
+                p.read(&schema::WORLD_FROM_ROOT_ROTATION)?,
+            ),
+        };
+        let srdf = p.read(&schema::ROBOT_SRDF)?;
+        return Ok(RobotsConfig {
+            world_frame,
+            robots: vec![RobotEntry {
+                name: String::new(),
+                robot,
+                srdf,
+                joint_states: "joint_states".into(),
+            }],
+            max_stamp_skew,
+        });
+    }
+    if let Some(set) = single
+        .iter()
+        .find(|name| p.origin(name) != ParamOrigin::Default)
+    {
+        return Err(p.refuse(
+            set,
+            format!(
+                "robots.names lists the robots of the cell ({}): each is configured by \
+                robots.NAME.*, and {set} would be ignored",
+                names.join(", ")
+            ),
+        ));
+    }
+    let mut robots: Vec<RobotEntry> = Vec::with_capacity(names.len());
+    for name in names {
+        let valid = name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !valid || robots.iter().any(|r| r.name == name) {
+            return Err(p.refuse(
+                schema::ROBOTS_NAMES.name,
+                format!(
+                    "'{name}' {}",
+                    if valid {
+                        "is listed twice"
+                    } else {
+                        "is no robot name: letters, digits and _, not starting with a digit"
+                    }
+                ),
+            ));
+        }
+        let urdf = p.read_entry(&schema::ROBOTS_URDF, &name)?;
+        if urdf.is_none() {
+            return Err(ConfigError::Value {
+                name: schema::ROBOTS_URDF.name_for(&name),
+                origin: p.origin(schema::ROBOTS_NAMES.name),
+                message: format!("robot '{name}' (listed in robots.names) needs a URDF"),
+            });
+        }
+        let listed = p.read_entry(&schema::ROBOTS_PACKAGES, &name)?;
+        let packages = packages(p, &schema::ROBOTS_PACKAGES.name_for(&name), listed)?;
+        let joint_states = match p.read_entry(&schema::ROBOTS_JOINT_STATES, &name)? {
+            topic if topic.is_empty() => format!("{name}/joint_states"),
+            topic => topic,
+        };
+        robots.push(RobotEntry {
+            robot: RobotConfig {
+                urdf,
+                description: p.read_entry(&schema::ROBOTS_DESCRIPTION, &name)?,
+                packages,
+                mesh_padding: p.read_entry(&schema::ROBOTS_MESH_PADDING, &name)?,
+                world_frame: world_frame.clone(),
+                world_from_root: pose(
+                    p.read_entry(&schema::ROBOTS_TRANSLATION, &name)?,
+                    p.read_entry(&schema::ROBOTS_ROTATION, &name)?,
+                ),
+            },
+            srdf: p.read_entry(&schema::ROBOTS_SRDF, &name)?,
+            joint_states,
+            name,
+        });
+    }
+    Ok(RobotsConfig {
+        world_frame,
+        robots,
+        max_stamp_skew,
+    })
+}
+
+/// The package map of the entries `"NAME=DIR"` of the parameter `param`, relative directories
+/// against where it was set.
+fn packages(p: &ParamReader, param: &str, entries: Vec<String>) -> Result<PackageMap, ConfigError> {
+    let mut packages = PackageMap::default();
+    for entry in entries {
+        let (name, dir) =
+            PackageMap::parse_entry(&entry).map_err(|message| p.refuse(param, message))?;
+        let origin = p.origin(param);
+        packages.insert(name, resolve_path(&dir.to_string_lossy(), &origin));
+    }
+    Ok(packages)
+}
+
 fn pose([x, y, z]: [f64; 3], [roll, pitch, yaw]: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(x, y, z),

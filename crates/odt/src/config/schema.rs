@@ -715,6 +715,34 @@ schema! {
     ROBOT_SRDF: File = "robot.srdf", None, File,
         "MoveIt SRDF of the robot: the link pairs of its <disable_collisions> elements are no self pairs \
          (every link it names must be the URDF's); empty: none.";
+    ROBOTS_NAMES: Strings = "robots.names", None, Strings { entries: Some("robots") },
+        "Names of the robots of a cell, each with the parameters robots.NAME.* in place of robot.* and \
+         world_from_root.*; every link, joint and cylinder is then named NAME/... (names: letters, digits and \
+         _); []: the one robot of robot.*.";
+    ROBOTS_URDF: File = "robots.*.urdf", None, File,
+        "URDF of the robot, as robot.urdf. Required.";
+    ROBOTS_DESCRIPTION: File = "robots.*.description", None, File,
+        "XML robot description with the robot's cylinders, as robot.description; empty: derived from the URDF.";
+    ROBOTS_PACKAGES: Strings = "robots.*.packages", None, Strings { entries: None },
+        "Package map of the robot's mesh URIs, as robot.packages.";
+    ROBOTS_MESH_PADDING: Double = "robots.*.mesh_padding", Metre, AT_LEAST_0,
+        "Added to the radius and both ends of the robot's cylinders derived from meshes.";
+    ROBOTS_SRDF: File = "robots.*.srdf", None, File,
+        "MoveIt SRDF of the robot, as robot.srdf (it names the robot's links without NAME/).";
+    ROBOTS_TRANSLATION: Doubles<3> = "robots.*.world_from_root.translation", Metre,
+        Doubles { default: [0.0; 3] },
+        "Position x, y, z of the robot's root link in the world frame.";
+    ROBOTS_ROTATION: Doubles<3> = "robots.*.world_from_root.rotation_rpy", Radian,
+        Doubles { default: [0.0; 3] },
+        "Orientation roll, pitch, yaw of the robot's root link in the world frame.";
+    ROBOTS_JOINT_STATES: Text = "robots.*.joint_states", None, Text { default: "", rule: TextRule::Any },
+        "The robot's sensor_msgs/JointState topic, its joints named as its URDF names them (relative names \
+         resolve against the namespace; robots may share one); empty: NAME/joint_states.";
+    ROBOTS_MAX_STAMP_SKEW: Double = "robots.max_stamp_skew", Second,
+        Double { default: 0.1, ..AT_LEAST_0 },
+        "With several robots: a robot whose joint states are stamped more than this before the newest \
+         robot's, or arrived more than node.joint_state_timeout before it, has no pose (NO_POSE) until it \
+         catches up.";
     WORLD_FRAME: Text = "world_frame", None, Text { default: "world", rule: TextRule::NonEmpty },
         "Name of the fixed frame of the cell: the frame of every output.";
     WORLD_FROM_ROOT_TRANSLATION: Doubles<3> = "world_from_root.translation", Metre,

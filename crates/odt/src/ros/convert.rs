@@ -1,7 +1,7 @@
 //! Messages to core types on the way in, core results to messages on the way out: nothing else.
 
 use crate::distance::{CylinderDistance, Status};
-use crate::robot::Cylinder;
+use crate::robot::{Cylinder, RobotModel};
 use crate::tracking::{Distances, JointInput, StampedTransform, Verdict};
 
 use super::msg::{
@@ -81,18 +81,23 @@ impl DistanceArray {
 }
 
 impl PairDistanceArray {
-    /// The pair distances of `distances` (between `cylinders`, the robot's, in order) as
+    /// The pair distances of `distances` (between the cylinders of `robot`, in order) as
     /// `odt_msgs/PairDistanceArray` in `frame_id`, stamped with the joint state they answer.
-    pub fn new(distances: &Distances, cylinders: &[Cylinder], frame_id: &str) -> Self {
+    pub fn new(distances: &Distances, robot: &RobotModel, frame_id: &str) -> Self {
+        let cylinders = robot.cylinders();
         let name = |i: usize| cylinders.get(i).map_or(String::new(), |c| c.name.clone());
-        let stamp = msg::Time::from_nanos(distances.stamp_ns);
         Self {
             header: Header {
-                stamp,
+                stamp: msg::Time::from_nanos(distances.stamp_ns),
                 frame_id: frame_id.into(),
             },
-            robots: vec![String::new()],
-            joint_state_stamps: vec![stamp],
+            robots: robot.parts().iter().map(|p| p.name.clone()).collect(),
+            // A robot with no joint state yet: zero, as an unset stamp is.
+            joint_state_stamps: distances
+                .robot_stamps
+                .iter()
+                .map(|s| s.map_or(msg::Time::default(), msg::Time::from_nanos))
+                .collect(),
             pairs: distances
                 .pairs
                 .iter()

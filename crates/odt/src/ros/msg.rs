@@ -409,12 +409,12 @@ ros_message!(PairDistance, "odt_msgs", "PairDistance");
 /// `odt_msgs/msg/PairDistanceArray`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairDistanceArray {
-    /// The stamp of the newest joint state combined, and the frame of every point (the world
-    /// frame).
+    /// The stamp of the joint state it answers, and the frame of every point (the world frame).
     pub header: Header,
     /// The robots whose joint states were combined (`""` for the one robot of `robot.*`).
     pub robots: Vec<String>,
-    /// The stamp of each robot's joint state, in the order of `robots`.
+    /// Per robot, in the order of `robots`, the stamp of the joint state its pose is from (the
+    /// oldest, where several topics give its joints); zero before any.
     pub joint_state_stamps: Vec<Time>,
     /// Per cylinder with partners, its nearest partner of each kind: in cylinder order, ROBOT
     /// before SELF.

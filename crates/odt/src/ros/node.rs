@@ -88,6 +88,8 @@ const MAX_ANSWERED: usize = 4;
 
 /// One joint state as DDS handed it over.
 pub struct JointSample {
+    /// The topic it came on, by index in the configuration's joint-state topics.
+    pub topic: usize,
     /// The message, or why it could not be decoded.
     pub state: Result<JointState, String>,
     /// Its publisher's id and sequence number (gaps are lost messages).
@@ -213,6 +215,8 @@ pub struct Node<O> {
     log: Logger,
     sensing: Option<SensingLink>,
     world_frame: String,
+    /// Each joint-state topic and the robots (by index) whose joint states it carries.
+    joint_topics: Vec<(String, Vec<usize>)>,
     joint_state_timeout: f64,
     /// With clouds: a map older than this is warned about, s.
     max_map_age: Option<f64>,
@@ -254,7 +258,8 @@ impl<O: Outputs> Node<O> {
             outputs,
             log,
             sensing: None,
-            world_frame: config.robot.world_frame.clone(),
+            world_frame: config.robots.world_frame.clone(),
+            joint_topics: config.robots.joint_state_topics(),
             joint_state_timeout: config.node.joint_state_timeout,
             max_map_age: (!config.clouds.topics.is_empty()).then_some(config.clouds.max_map_age),
             marker_period_ns: (marker_rate > 0.0).then(|| (1e9 / marker_rate).min(1e15) as i64),
@@ -307,6 +312,9 @@ impl<O: Outputs> Node<O> {
             if let Some((publisher, sequence)) = &sample.publisher {
                 self.tracker.note_sequence(publisher, *sequence);
             }
+            let Some((topic, robots)) = self.joint_topics.get(sample.topic) else {
+                continue;
+            };
             let state = match sample.state {
                 Ok(state) => state,
                 Err(e) => {
@@ -314,12 +322,12 @@ impl<O: Outputs> Node<O> {
                     self.log.throttled(
                         "undecodable",
                         LogLevel::Warn,
-                        &format!("joint_states: a message could not be read, dropped: {e}"),
+                        &format!("{topic}: a message could not be read, dropped: {e}"),
                     );
                     continue;
                 }
             };
-            match self.tracker.joint_state(&state.input(), arrival) {
+            match self.tracker.joint_state_of(robots, &state.input(), arrival) {
                 Ok(accepted) => {
                     unanswered += 1;
                     let since = sample
@@ -327,15 +335,19 @@ impl<O: Outputs> Node<O> {
                         .map_or(Since::Steady(arrival.steady_ns), Since::Wall);
                     newest = Some((state.header.stamp, since));
                     if !accepted.ignored.is_empty() {
-                        self.log.throttled("unknown_joints", LogLevel::Warn, &format!(
-                            "joint_states: names that are not movable joints of the robot ignored: {}",
-                            name_list(&accepted.ignored)));
+                        self.log.throttled(
+                            "unknown_joints",
+                            LogLevel::Warn,
+                            &format!(
+                            "{topic}: names that are not movable joints of the robot ignored: {}",
+                            name_list(&accepted.ignored)),
+                        );
                     }
                     for warning in &accepted.warnings {
                         self.log.throttled(
                             "joint_warning",
                             LogLevel::Warn,
-                            &format!("joint_states: {warning}"),
+                            &format!("{topic}: {warning}"),
                         );
                     }
                     if index >= answered_from {
@@ -345,7 +357,7 @@ impl<O: Outputs> Node<O> {
                 Err(rejection) => self.log.throttled(
                     rejection.kind(),
                     LogLevel::Warn,
-                    &format!("joint_states: message dropped: {rejection}"),
+                    &format!("{topic}: message dropped: {rejection}"),
                 ),
             }
         }
@@ -577,11 +589,7 @@ impl<O: Outputs> Node<O> {
             );
         }
         if !distances.pairs.is_empty() {
-            let pairs = PairDistanceArray::new(
-                &distances,
-                self.tracker.robot().cylinders(),
-                &self.world_frame,
-            );
+            let pairs = PairDistanceArray::new(&distances, self.tracker.robot(), &self.world_frame);
             if let Err(e) = self.outputs.pair_distances(pairs) {
                 self.log.throttled(
                     "pair_distances",
@@ -665,7 +673,8 @@ impl Outputs for Publishers {
 struct Connection {
     /// Dropping it stops its spinner, whose thread holds the participant until then.
     _ros_node: ros2_client::dds::Node,
-    joint_states: Subscription<JointState>,
+    /// One per joint-state topic, in the configuration's order.
+    joint_states: Vec<Subscription<JointState>>,
     save_map: Server<SaveMapRequest, SaveMapResponse>,
     clear_map: Server<Empty, Empty>,
     /// Holds the parameter declaration for late joiners (transient local).
@@ -703,12 +712,19 @@ fn connect(
         settings.rosout_logs.then(|| ros_node.logging_handle()),
     );
     // Best effort asks nothing of the publisher: it matches reliable and best-effort ones alike.
-    let joint_states = subscription::<JointState>(
-        &mut ros_node,
-        names,
-        "joint_states",
-        qos(Reliability::BestEffort, 100),
-    )?;
+    let joint_states = config
+        .robots
+        .joint_state_topics()
+        .iter()
+        .map(|(topic, _)| {
+            subscription::<JointState>(
+                &mut ros_node,
+                names,
+                topic,
+                qos(Reliability::BestEffort, 100),
+            )
+        })
+        .collect::<Result<_, _>>()?;
     // Keep last 1 (only the newest verdict counts), and a deadline of two timer periods: a
     // subscriber that requests at least that is told when the verdicts stop.
     let deadline = Duration::from_secs_f64(2.0 / config.safety.rate);
@@ -826,7 +842,7 @@ fn start_sensing(
     let sensing = Sensing {
         updater: MapUpdater::new(config.cloud_integrator(tracker.robot().clone()), map),
         clock,
-        world_frame: config.robot.world_frame.clone(),
+        world_frame: config.robots.world_frame.clone(),
         occupied_voxels_rate: config.clouds.occupied_voxels_rate,
         joints: tracker.joint_history(),
         stats: stats.clone(),
@@ -911,7 +927,7 @@ pub fn run(
     let timer = match node.tracker().safety() {
         Some(policy) => {
             let (policy, cylinders) = (policy.clone(), node.tracker().robot().cylinders().to_vec());
-            let frame = config.robot.world_frame.clone();
+            let frame = config.robots.world_frame.clone();
             let period = Duration::from_secs_f64(1.0 / config.safety.rate);
             Some(
                 std::thread::Builder::new()
@@ -1053,7 +1069,12 @@ async fn serve(
             node.log(LogLevel::Warn, &format!("{service}: could not reply: {e}"));
         }
     };
-    let mut joint_stream = std::pin::pin!(joint_states.async_stream());
+    let mut joint_stream =
+        futures::stream::select_all(joint_states.iter().enumerate().map(|(topic, s)| {
+            s.async_stream()
+                .map(move |sample| (topic, sample))
+                .boxed_local()
+        }));
     let mut save_requests = std::pin::pin!(save_map.receive_request_stream());
     let mut clear_requests = std::pin::pin!(clear_map.receive_request_stream());
     let mut diagnostics_timer = smol::Timer::interval(Duration::from_secs(1));
@@ -1064,13 +1085,13 @@ async fn serve(
     let dependency_lines = channels.dependency_lines.map_or(&no_lines, |d| &d.lines);
     let exit = loop {
         futures::select! {
-            first = joint_stream.select_next_some() => {
-                let mut batch = vec![joint_sample(first)];
+            (topic, first) = joint_stream.select_next_some() => {
+                let mut batch = vec![joint_sample(topic, first)];
                 while batch.len() < MAX_BATCH {
-                    match joint_states.take() {
-                        Ok(Some(sample)) => batch.push(joint_sample::<ros2_client::ReadError>(Ok(sample))),
+                    match joint_states[topic].take() {
+                        Ok(Some(sample)) => batch.push(joint_sample::<ros2_client::ReadError>(topic, Ok(sample))),
                         Ok(None) => break,
-                        Err(e) => batch.push(joint_sample(Err(e))),
+                        Err(e) => batch.push(joint_sample(topic, Err(e))),
                     }
                 }
                 node.on_joint_states(batch);
@@ -1132,10 +1153,12 @@ async fn serve(
 
 /// A joint state from the subscription, as the node's handler takes it.
 fn joint_sample<E: std::fmt::Display>(
+    topic: usize,
     sample: Result<(JointState, ros2_client::MessageInfo), E>,
 ) -> JointSample {
     match sample {
         Ok((state, info)) => JointSample {
+            topic,
             state: Ok(state),
             publisher: Some((
                 info.publisher_gid().as_bytes().to_vec(),
@@ -1144,6 +1167,7 @@ fn joint_sample<E: std::fmt::Display>(
             received_ns: info.received_timestamp().map(|t| t.to_nanos()),
         },
         Err(e) => JointSample {
+            topic,
             state: Err(e.to_string()),
             publisher: None,
             received_ns: None,
@@ -1218,6 +1242,7 @@ mod tests {
 
     fn sample(names: &[&str], positions: &[f64], stamp_ns: i64) -> JointSample {
         JointSample {
+            topic: 0,
             state: Ok(JointState {
                 header: Header {
                     stamp: Time::from_nanos(stamp_ns),
@@ -1273,6 +1298,7 @@ mod tests {
         let recorder = Recorder::default();
         let (mut node, lines) = shipped_node(recorder.clone());
         let bad = JointSample {
+            topic: 0,
             state: Err("truncated".into()),
             publisher: None,
             received_ns: None,

@@ -13,7 +13,6 @@ use serde_json::json;
 
 use odt::config::Config;
 use odt::map::OccupancyMap;
-use odt::robot::RobotModel;
 use odt::tracking::{Now, Tracker};
 
 use crate::scenario::Scenario;
@@ -50,7 +49,7 @@ pub fn bench(config: &Config, request: &SnapshotRequest) -> Result<()> {
         .sensor
         .as_ref()
         .with_context(|| format!("{}: the scenario has no sensor", request.scenario.display()))?;
-    let robot = RobotModel::load(&config.robot)?;
+    let robot = config.robots.model()?;
     let to_f32 = |p: &Point3<f64>| Point3::new(p.x as f32, p.y as f32, p.z as f32);
     let cad: Vec<Point3<f32>> = scenario.cad_points.iter().map(to_f32).collect();
     let max_range = request.max_range.unwrap_or(sensor.max_range);
