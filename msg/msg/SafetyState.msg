@@ -9,7 +9,7 @@ uint8 UNKNOWN=3          # something could not be verified from current data: ne
 std_msgs/Header header   # the joint state's stamp (a timer's message: the node's clock); world frame
 uint8 state              # across cylinders: PROTECTIVE_STOP > UNKNOWN > WARNING > OK
 string cylinder          # the cylinder that decided it; empty if none did
-string obstacle          # the class of the obstacle that decided it: static, sensed, any; empty if none
+string obstacle          # the class of the obstacle that decided it: static, sensed, any, robot; empty if none
 float64 distance         # m, that cylinder's distance to it; NaN if none, +inf out of range
 float64 threshold        # m, the threshold in force that decided it (with SSM: S_p, or S_p + warning margin)
 float64 joint_state_age  # s, age of the last joint state at publication (its stamp to the node's clock)

@@ -13,11 +13,11 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::distance::{
-    ClassReports, CylinderDistance, CylinderPairs, DistanceQuery, DistanceReport, PairDistance,
-    PlacedCylinder, Status,
+    ClassReports, ClosestPair, CylinderDistance, CylinderPairs, DistanceQuery, DistanceReport,
+    PairDistance, PairKind, PlacedCylinder, Status,
 };
 use crate::map::{MapConfig, MapError, OccupancyMap};
 use crate::robot::{JointPositions, Placement, RobotError, RobotModel};
@@ -729,8 +729,16 @@ impl Tracker {
                         obstacle: Obstacle::Any,
                         distance: *distance,
                         approach_speed: None,
+                        obstacle_speed: None,
                     }],
                 };
+                let mut observations = observations;
+                // The nearest cylinder of another robot is an obstacle that moves.
+                let robot = distances
+                    .pairs
+                    .iter()
+                    .find(|p| p.cylinder == c && p.kind == PairKind::Robot);
+                observations.extend(robot.map(|pair| self.robot_observation(pair, ssm)));
                 (cylinder.name.as_str(), observations)
             })
             .collect();
@@ -776,6 +784,54 @@ impl Tracker {
         obstacle: Obstacle,
         distance: &CylinderDistance,
     ) -> Observation {
+        Observation {
+            obstacle,
+            distance: *distance,
+            approach_speed: self.speed(cylinder, distance),
+            obstacle_speed: None,
+        }
+    }
+
+    /// A cylinder's nearest of another robot as an obstacle; with `speeds`, the approach speed
+    /// of each towards the other (out of range: the fastest of the other robots' cylinders).
+    fn robot_observation(&self, pair: &PairDistance, speeds: bool) -> Observation {
+        let as_seen = |points: Option<(Point3<f64>, Point3<f64>)>| CylinderDistance {
+            status: pair.status,
+            distance: pair.distance,
+            in_collision: pair.in_collision,
+            closest: points.map(|(cylinder_point, obstacle_point)| ClosestPair {
+                cylinder_point,
+                obstacle_point,
+                voxel_center: obstacle_point,
+                voxel_size: 0.0,
+            }),
+        };
+        let distance = as_seen(pair.points);
+        let (approach_speed, obstacle_speed) = if speeds {
+            let mine = self.robot.part_of_cylinder(pair.cylinder);
+            let theirs = match pair.other {
+                Some(other) => self.speed(other, &as_seen(pair.points.map(|(p, q)| (q, p)))),
+                None => (0..self.robot.cylinders().len())
+                    .filter(|&o| self.robot.part_of_cylinder(o) != mine)
+                    .map(|o| self.speed(o, &distance))
+                    .try_fold(0.0, |fastest: f64, speed| speed.map(|s| fastest.max(s))),
+            };
+            (self.speed(pair.cylinder, &distance), theirs)
+        } else {
+            (None, None)
+        };
+        Observation {
+            obstacle: Obstacle::Robot,
+            distance,
+            approach_speed,
+            obstacle_speed,
+        }
+    }
+
+    /// The speed of a cylinder's closest point towards its obstacle (out of range: a bound of
+    /// the speed of any of its points), when the rates allow (the placements ahead and behind are
+    /// current), m/s.
+    fn speed(&self, cylinder: usize, distance: &CylinderDistance) -> Option<f64> {
         let pose = |placement: &Placement| {
             placement
                 .world_from_cylinder
@@ -783,7 +839,7 @@ impl Tracker {
                 .copied()
                 .flatten()
         };
-        let approach_speed = match (pose(&self.placement), pose(&self.ahead), pose(&self.behind)) {
+        match (pose(&self.placement), pose(&self.ahead), pose(&self.behind)) {
             (Some(now), Some(ahead), Some(behind)) => Some(approach_speed(
                 &now,
                 &ahead,
@@ -793,11 +849,6 @@ impl Tracker {
                 distance,
             )),
             _ => None,
-        };
-        Observation {
-            obstacle,
-            distance: *distance,
-            approach_speed,
         }
     }
 
@@ -942,12 +993,12 @@ mod tests {
         assert_eq!(tracker.counters().joint_states_older, 3);
     }
 
-    /// Two shipped arms, `left` at the origin and `right` 6 m along x facing it, every pair of
-    /// the two counted; on a map of one far cell, a skew of 0.1 s and a timeout of 0.5 s.
-    fn cell() -> Tracker {
+    /// Two shipped arms, `left` at the origin and `right` `apart` m along x facing it, every pair
+    /// of the two counted; on a map of one far cell, a skew of 0.1 s and a timeout of 0.5 s.
+    fn cell(apart: f64) -> Tracker {
         let mut right = shipped_arm();
         right.world_from_root = Isometry3::new(
-            Vector3::new(6.0, 0.0, 0.0),
+            Vector3::new(apart, 0.0, 0.0),
             Vector3::new(0.0, 0.0, std::f64::consts::PI),
         );
         let robot = RobotModel::combine(
@@ -996,7 +1047,7 @@ mod tests {
 
     #[test]
     fn each_robot_takes_its_own_joints_and_is_stale_beyond_the_skew_or_the_timeout() {
-        let mut tracker = cell();
+        let mut tracker = cell(6.0);
         let parts = tracker.robot().parts().to_vec();
         assert_eq!(parts.len(), 2);
         let (left, right) = (parts[0].cylinders.clone(), parts[1].cylinders.clone());
@@ -1067,8 +1118,56 @@ mod tests {
     }
 
     #[test]
+    fn the_verdict_counts_the_other_robot_as_an_obstacle() {
+        let mut tracker = cell(2.6);
+        let cylinders = tracker.robot().cylinders().len();
+        tracker.set_safety(SafetyPolicy {
+            thresholds: vec![
+                Thresholds {
+                    warning: 0.3,
+                    stop: 0.1
+                };
+                cylinders
+            ],
+            ssm: None,
+            hysteresis: 0.0,
+            hold_time: 0.0,
+            joint_state_timeout: 0.5,
+            max_map_age: None,
+            watchdog: 1.0,
+            margin: 0.5,
+        });
+        let names: Vec<String> = ARM.iter().map(|n| n.to_string()).collect();
+        let bent = [0.1, 0.05, 0.6, 0.2, 0.8, 0.0];
+        for (robot, positions) in [(0, &bent), (1, &[0.0; 6])] {
+            let input = JointInput {
+                names: &names,
+                positions,
+                velocities: &[],
+                efforts: &[],
+                stamp_ns: S,
+            };
+            tracker
+                .joint_state_of(&[robot], &input, Now::at(0))
+                .unwrap();
+        }
+        let mut distances = tracker.answer(1, S);
+        tracker.judge(&mut distances, Now::at(0));
+        // The left forearm reaches the right flange; nothing of the map is near either.
+        let verdict = distances.verdict.unwrap();
+        assert_eq!(verdict.state, SafetyState::ProtectiveStop, "{verdict:?}");
+        assert_eq!(verdict.obstacle, Some(Obstacle::Robot));
+        assert_eq!(verdict.distance, 0.0);
+        let decider = &tracker.robot().cylinders()[verdict.cylinder.unwrap()].name;
+        assert!(
+            ["left/forearm", "right/flange"].contains(&decider.as_str()),
+            "{decider}"
+        );
+    }
+
+    #[test]
     fn a_topic_of_several_robots_ignores_only_names_none_of_them_has() {
-        let mut tracker = cell();
+        let mut tracker = cell(6.0);
         let names: Vec<String> = ["joint_1", "gripper"]
             .iter()
             .map(|n| n.to_string())

@@ -140,6 +140,9 @@ pub enum Obstacle {
     Static,
     /// A cell a depth cloud put in (possibly a person).
     Sensed,
+    /// A cylinder of another robot: it moves at that robot's speed, and its pose comes from
+    /// joint states, as the robot's own.
+    Robot,
 }
 
 impl Obstacle {
@@ -149,6 +152,7 @@ impl Obstacle {
             Obstacle::Any => "any",
             Obstacle::Static => "static",
             Obstacle::Sensed => "sensed",
+            Obstacle::Robot => "robot",
         }
     }
 }
@@ -236,6 +240,30 @@ impl Ssm {
         with(self.human_speed)
     }
 
+    /// The protective separation distance between a robot approaching at `approach_speed` and
+    /// another robot's cylinder approaching at `obstacle_speed` (m/s, >= 0): the other robot's
+    /// speed in place of the human's (no ISO 13855 speed: it is no person), no intrusion and no
+    /// sensor allowance (both poses come from joint states), each robot's position uncertainty;
+    /// ODT's own `delay` (s) added to the reaction time.
+    pub fn robot_separation(
+        &self,
+        approach_speed: f64,
+        obstacle_speed: f64,
+        delay: f64,
+    ) -> Separation {
+        let reaction_time = self.reaction_time + delay.max(0.0);
+        Separation {
+            human: obstacle_speed * (reaction_time + self.stopping_time),
+            reaction: approach_speed * reaction_time,
+            stopping: self.stopping_distance(approach_speed),
+            intrusion: 0.0,
+            sensor: 0.0,
+            robot: 2.0 * self.robot_uncertainty,
+            human_speed: obstacle_speed,
+            reaction_time,
+        }
+    }
+
     /// `S_s` at `speed`, m.
     fn stopping_distance(&self, speed: f64) -> f64 {
         let table = &self.stopping_distances;
@@ -282,6 +310,9 @@ pub struct Observation {
     /// The speed of the cylinder's closest point towards the obstacle, clamped at 0, m/s; for
     /// OUT_OF_RANGE an upper bound of the cylinder's speed. `None`: not known yet.
     pub approach_speed: Option<f64>,
+    /// Another robot's: the speed of its closest point towards the cylinder, clamped at 0 (for
+    /// OUT_OF_RANGE a bound of its cylinders' speeds), m/s. `None`: not known yet, or no robot.
+    pub obstacle_speed: Option<f64>,
 }
 
 /// The situation of one joint state's distances.
@@ -517,10 +548,17 @@ impl SafetyMonitor {
                 let speed = observation.approach_speed.ok_or(Unverified::NoVelocity)?;
                 let delay = situation.joint_state_age
                     + match observation.obstacle {
-                        Obstacle::Static => 0.0,
+                        Obstacle::Static | Obstacle::Robot => 0.0,
                         Obstacle::Sensed | Obstacle::Any => situation.map_age,
                     };
-                let stop = ssm.separation(speed, delay, observation.obstacle).total();
+                let stop = match observation.obstacle {
+                    Obstacle::Robot => {
+                        let theirs = observation.obstacle_speed.ok_or(Unverified::NoVelocity)?;
+                        ssm.robot_separation(speed, theirs, delay)
+                    }
+                    obstacle => ssm.separation(speed, delay, obstacle),
+                }
+                .total();
                 Thresholds {
                     warning: stop + ssm.warning_margin,
                     stop,
@@ -757,6 +795,7 @@ mod tests {
             obstacle,
             distance,
             approach_speed: Some(speed),
+            obstacle_speed: None,
         }
     }
 
@@ -807,6 +846,51 @@ mod tests {
         };
         assert_eq!(iso.separation(0.0, 0.0, Obstacle::Sensed).human_speed, 2.0);
         assert_eq!(iso.separation(4.0, 0.0, Obstacle::Sensed).human_speed, 1.6);
+        // Another robot: its speed in place of the human's, even where ISO 13855's would apply;
+        // no C nor Z_d, both robots' Z_r.
+        let s = iso.robot_separation(0.0, 0.5, 0.05);
+        assert_eq!(s.human_speed, 0.5);
+        assert!((s.human - 0.5 * (0.05 + 0.1)).abs() < 1e-12);
+        let s = ssm().robot_separation(1.0, 0.5, 0.05);
+        assert!((s.total() - (0.5 * 0.45 + 0.15 + 0.3 + 2.0 * 0.02)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn another_robot_counts_as_an_obstacle_at_its_own_speed() {
+        let mut monitor = SafetyMonitor::new(policy(Some(ssm())));
+        let robot = |distance: f64, theirs: Option<f64>| Observation {
+            obstacle_speed: theirs,
+            ..observe(Obstacle::Robot, at(Status::Ok, distance), 0.5)
+        };
+        let judge = |monitor: &mut SafetyMonitor, observation: Observation| {
+            let cylinders = [("a", vec![observation])];
+            let situation = Situation {
+                stamp_ns: 7,
+                joint_state_age: 0.0,
+                map_age: 0.0,
+                cylinders: &cylinders,
+                no_pose: &[],
+            };
+            monitor.assess(&situation, 0)
+        };
+        // Both at 0.5 m/s: S_p = 0.5 * 0.4 + 0.5 * 0.1 + 0.5 * 0.3 + 0.04 = 0.44.
+        let v = judge(&mut monitor, robot(0.43, Some(0.5)));
+        assert_eq!(v.state, SafetyState::ProtectiveStop, "{v:?}");
+        assert_eq!(v.obstacle, Some(Obstacle::Robot));
+        assert!((v.threshold - 0.44).abs() < 1e-12, "{v:?}");
+        assert!(
+            v.reasons[0].contains("to robot obstacles"),
+            "{:?}",
+            v.reasons
+        );
+        let mut monitor = SafetyMonitor::new(policy(Some(ssm())));
+        // The other robot standing still: S_p = 0.24, and 0.45 m is clear of the warning (0.44).
+        let v = judge(&mut monitor, robot(0.45, Some(0.0)));
+        assert_eq!(v.state, SafetyState::Ok, "{v:?}");
+        // Its speed not known: not verified.
+        let v = judge(&mut monitor, robot(0.43, None));
+        assert_eq!(v.state, SafetyState::Unknown, "{v:?}");
+        assert!(v.reasons.iter().any(|r| r.contains("no velocity")), "{v:?}");
     }
 
     #[test]

@@ -433,7 +433,8 @@ pub struct SafetyState {
     pub state: u8,
     /// The cylinder that decided it; empty if none did.
     pub cylinder: String,
-    /// The class of the obstacle that decided it: `static`, `sensed` or `any`; empty if none.
+    /// The class of the obstacle that decided it: `static`, `sensed`, `any`
+    /// or `robot` (another robot's cylinder); empty if none.
     pub obstacle: String,
     /// That cylinder's distance to it, m; NaN if none, +inf out of range.
     pub distance: f64,
