@@ -116,12 +116,12 @@ def reference_distance(entry, voxels, margin=SHIPPED_MARGIN):
     return Ref("ok", nearest.lower, nearest.upper, (centers[chosen], edges[chosen]))
 
 
-def check_row(values, refs, where):
+def check_row(values, refs, where, names=CYLINDER_NAMES):
     """One CSV row's distances against the reference; returns how many the reference leaves open (of those,
     only the lower bound is checked), recorded in skip_report too."""
-    assert len(values) == len(refs) == len(CYLINDER_NAMES)
+    assert len(values) == len(refs) == len(names)
     left_open = 0
-    for name, value, ref in zip(CYLINDER_NAMES, values, refs):
+    for name, value, ref in zip(names, values, refs):
         if ref.kind == "nopose":
             assert math.isnan(value), (where, name, value)
         elif ref.kind == "out":
@@ -595,6 +595,79 @@ def test_a_joint_never_recorded_leaves_its_cylinders_unverified(odt_bin, tmp_pat
     assert flange["samples_without_distance"] == count and flange["min_distance"] is None
     _lines, polylines = check_plot(out["plot"], summary)
     assert "flange" not in polylines
+
+
+# ---------------------------------------------------------------- a cell of two robots
+
+# The right arm faces the left one 2.6 m along x (x, yaw); both arms stand in the shipped cell's map.
+RIGHT_AT = (2.6, math.pi)
+
+
+def cell_params(path, cad_map_path):
+    """Two shipped arms, left at the origin and right at RIGHT_AT, each on its own joint-state topic, on the
+    shipped cell's map (as `odt map build` wrote it) and margin."""
+    arm = f"        urdf: {SHIPPED_URDF}\n        description: {SHIPPED_DESCRIPTION}\n"
+    path.write_text("odt:\n  ros__parameters:\n    robots:\n      names: [left, right]\n"
+                    f"      left:\n{arm}      right:\n{arm}        world_from_root:\n"
+                    f"          translation: [{RIGHT_AT[0]}, 0.0, 0.0]\n"
+                    f"          rotation_rpy: [0.0, 0.0, {RIGHT_AT[1]}]\n"
+                    f"    map:\n      resolution: 0.05\n      file: {cad_map_path}\n"
+                    f"    distance:\n      max_distance: {SHIPPED_MARGIN}\n")
+    return path
+
+
+def test_a_cell_is_replayed_from_each_robots_topic_and_from_a_csv_of_both(odt_bin, tmp_path, motion, cad_map):
+    """The left arm runs the demo motion while the right one turns its first joint slowly, each recorded on its
+    own topic: every row of the output (one per joint state) has both arms' distances to the map as the reference
+    has them, each arm at its newest joint state; a CSV trajectory of both arms' joints gives the same distances."""
+    count = 40
+    params = cell_params(tmp_path / "cell.yaml", cad_map[0])
+    right_positions = np.zeros((count, 6))
+    right_positions[:, 0] = np.linspace(0.0, 0.6, count)
+    messages = []
+    for k, (t, row) in enumerate(zip(motion.t_ns[:count], motion.positions[:count])):
+        ns = T0_NS + int(t)
+        # The right arm's joint state first, then the left's at the same stamp.
+        messages.append(("/right/joint_states", JOINT_STATE, ns, joint_state(SHIPPED_JOINTS, right_positions[k], ns)))
+        messages.append(("/left/joint_states", JOINT_STATE, ns, joint_state(SHIPPED_JOINTS, row, ns)))
+    bag = write_bag(tmp_path / "bag", messages)
+    out = tmp_path / "cell.csv"
+    result = run_odt(odt_bin, "replay", "--params-file", params, "--bag", bag, "--out-csv", out, check=False)
+    # The first answer, to the right arm, has the left arm (but its base) without a pose: not verified.
+    assert result.returncode == 1 and "left/turret (1 samples)" in result.stderr, result.stderr
+    header, times, values = read_output_csv(out)
+    names = [f"{robot}/{c}" for robot in ("left", "right") for c in CYLINDER_NAMES]
+    assert header == ["time", *names]
+    assert len(times) == 2 * count
+    mount = np.eye(4)
+    mount[:3, :3] = [[math.cos(RIGHT_AT[1]), -math.sin(RIGHT_AT[1]), 0],
+                     [math.sin(RIGHT_AT[1]), math.cos(RIGHT_AT[1]), 0], [0, 0, 1]]
+    mount[:3, 3] = [RIGHT_AT[0], 0.0, 0.0]
+    left_open = 0
+    for k in range(count):
+        right = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION,
+                                     dict(zip(SHIPPED_JOINTS, map(float, right_positions[k]))), mount)
+        # Row 2k answers the right arm's joint state: the left arm is still at sample k - 1 (no pose at first).
+        left_before = motion.poses[k - 1] if k else cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, {})
+        for row, left in ((2 * k, left_before), (2 * k + 1, motion.poses[k])):
+            refs = [reference_distance(e, cad_map[1]) for e in left + right]
+            left_open += check_row(values[row], refs, times[row], names)
+    assert left_open <= MAX_OPEN
+    assert np.isfinite(values).any(), "some cylinder near the cell's structure"
+    # The same motion as a CSV of the cell's joints: the same distances as the bag's rows of the left arm.
+    columns = [f"left/{j}" for j in SHIPPED_JOINTS] + [f"right/{j}" for j in SHIPPED_JOINTS]
+    trajectory = write_trajectory_csv(tmp_path / "cell_trajectory.csv", motion.t_ns[:count],
+                                      np.hstack([motion.positions[:count], right_positions]), columns)
+    out_csv = tmp_path / "cell_from_csv.csv"
+    result = run_odt(odt_bin, "replay", "--params-file", params, "--csv", trajectory, "--out-csv", out_csv,
+                     check=False)
+    assert result.returncode in (0, 2), result.stderr
+    _header, _times, from_csv = read_output_csv(out_csv)
+    assert np.array_equal(from_csv, values[1::2])
+    # --topic names the one robot's topic: refused for a cell, saying why.
+    result = run_odt(odt_bin, "replay", "--params-file", params, "--bag", bag, "--topic", "/joint_states",
+                     "--out-csv", out, check=False)
+    assert result.returncode != 0 and "robots.NAME.joint_states" in result.stderr, result.stderr
 
 
 # ---------------------------------------------------------------- a depth cloud in the recording

@@ -664,7 +664,7 @@ pub fn mcap_bag(data: &[u8]) {
         return;
     };
     let topics = BagTopics {
-        joint_states: "/joint_states".into(),
+        joint_states: vec!["/joint_states".into()],
         clouds: vec!["/camera/depth/points".into()],
     };
     let Ok(reader) = BagReader::open(&path, &topics, Box::new(|file| Box::new(file))) else {

@@ -91,9 +91,10 @@ enum Command {
         /// A CSV joint trajectory: a `time` column (s) and one column per joint (rad or m).
         #[arg(long, value_name = "FILE")]
         csv: Option<PathBuf>,
-        /// The joint states' topic in the recording.
-        #[arg(long, default_value = "/joint_states")]
-        topic: String,
+        /// The joint states' topic in the recording (one robot; by default /joint_states). A cell's
+        /// robots are read on their robots.NAME.joint_states.
+        #[arg(long)]
+        topic: Option<String>,
         /// The distances: a `time` column (s) and one column per cylinder (m), description order.
         #[arg(long, value_name = "FILE")]
         out_csv: PathBuf,

@@ -120,7 +120,14 @@ fn zero_pose_template(config: &Config) -> (RobotModel, Distances) {
         effort: vec![],
     };
     replayer
-        .apply(Event::Joints { time_ns: 0, state }, &mut samples)
+        .apply(
+            Event::Joints {
+                time_ns: 0,
+                topic: Some(0),
+                state,
+            },
+            &mut samples,
+        )
         .unwrap();
     (replayer.robot().clone(), samples[0].distances.clone())
 }

@@ -24,8 +24,8 @@ pub enum Recording {
     Bag {
         /// The directory (with `metadata.yaml`) or the `.mcap` file.
         path: PathBuf,
-        /// The joint states' topic in it.
-        topic: String,
+        /// The one robot's joint states' topic in it, in place of the configuration's.
+        topic: Option<String>,
     },
     /// A CSV joint trajectory: a `time` column (s) and one column per joint (rad or m).
     Csv(PathBuf),
@@ -98,7 +98,7 @@ pub fn replay(config: &Config, request: &ReplayRequest) -> Result<()> {
         ProgressBar,
     ) = match &request.recording {
         Recording::Bag { path, topic } => {
-            let topics = bag_topics(config, topic)?;
+            let topics = bag_topics(config, topic.as_deref())?;
             let bar = progress_bar(0, "bytes");
             let counter = bar.clone();
             let reader = BagReader::open(

@@ -111,8 +111,8 @@ pub enum BagError {
 /// The topics a replay reads.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BagTopics {
-    /// The robot's joint states (fully qualified).
-    pub joint_states: String,
+    /// The robots' joint states (fully qualified), one topic per entry.
+    pub joint_states: Vec<String>,
     /// Depth clouds; with any, `/tf` and `/tf_static` are read too.
     pub clouds: Vec<String>,
 }
@@ -120,15 +120,18 @@ pub struct BagTopics {
 /// What a topic is read as.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Kind {
-    Joints,
+    /// Of the joint-state topic of this index.
+    Joints(usize),
     Cloud,
-    Tf { is_static: bool },
+    Tf {
+        is_static: bool,
+    },
 }
 
 impl Kind {
     fn type_name(self) -> &'static str {
         match self {
-            Kind::Joints => "sensor_msgs/msg/JointState",
+            Kind::Joints(_) => "sensor_msgs/msg/JointState",
             Kind::Cloud => "sensor_msgs/msg/PointCloud2",
             Kind::Tf { .. } => "tf2_msgs/msg/TFMessage",
         }
@@ -177,7 +180,7 @@ pub struct BagReader {
     current: Option<(PathBuf, mcap::io::MessageReader<Source>)>,
     open: Box<dyn FnMut(std::fs::File) -> Source>,
     topics: BTreeMap<String, Kind>,
-    joint_topic: String,
+    joint_topics: Vec<String>,
     queue: BinaryHeap<Reverse<Queued>>,
     newest: u64,
     /// The recorded time of the last message handed out, ns.
@@ -186,7 +189,8 @@ pub struct BagReader {
     messages: u64,
     /// Every topic seen, with its type, for the error when the joint states' is not among them.
     seen: BTreeMap<String, String>,
-    joint_messages: u64,
+    /// Per joint-state topic, the messages read.
+    joint_messages: Vec<u64>,
     done: bool,
 }
 
@@ -209,7 +213,9 @@ impl BagReader {
                 .len();
         }
         let mut kinds = BTreeMap::new();
-        kinds.insert(topics.joint_states.clone(), Kind::Joints);
+        for (index, topic) in topics.joint_states.iter().enumerate() {
+            kinds.insert(topic.clone(), Kind::Joints(index));
+        }
         for cloud in &topics.clouds {
             kinds.insert(cloud.clone(), Kind::Cloud);
         }
@@ -224,14 +230,14 @@ impl BagReader {
             current: None,
             open,
             topics: kinds,
-            joint_topic: topics.joint_states.clone(),
+            joint_topics: topics.joint_states.clone(),
             queue: BinaryHeap::new(),
             newest: 0,
             released: None,
             order: 0,
             messages: 0,
             seen: BTreeMap::new(),
-            joint_messages: 0,
+            joint_messages: vec![0; topics.joint_states.len()],
             done: false,
         })
     }
@@ -317,10 +323,13 @@ impl BagReader {
             };
             let data = &message.data;
             let event = match kind {
-                Kind::Joints => {
-                    self.joint_messages += 1;
+                Kind::Joints(topic) => {
+                    if let Some(count) = self.joint_messages.get_mut(topic) {
+                        *count += 1;
+                    }
                     Event::Joints {
                         time_ns,
+                        topic: Some(topic),
                         state: cdr::decode::<JointState>(data, kind.type_name())
                             .map_err(decode_error)?,
                     }
@@ -380,9 +389,14 @@ impl BagReader {
                 self.released = Some(queued.key.0);
                 Ok(Some(queued.event))
             }
-            None if self.joint_messages == 0 => Err(BagError::NoMessages {
+            None if self.joint_messages.contains(&0) => Err(BagError::NoMessages {
                 path: self.path.clone(),
-                topic: self.joint_topic.clone(),
+                topic: self
+                    .joint_topics
+                    .iter()
+                    .zip(&self.joint_messages)
+                    .find(|(_, &count)| count == 0)
+                    .map_or(String::new(), |(topic, _)| topic.clone()),
                 topics: if self.seen.is_empty() {
                     "no messages at all".into()
                 } else {

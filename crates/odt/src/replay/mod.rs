@@ -25,10 +25,14 @@ pub use report::{CylinderSummary, Report, VerdictSpan, Violation, WorstMargin};
 /// One message of a recording, at the time it was recorded (ns).
 #[derive(Clone, Debug)]
 pub enum Event {
-    /// A joint state of the robot.
+    /// A joint state of the robots.
     Joints {
         /// When it was recorded, ns.
         time_ns: i64,
+        /// The joint-state topic it came on, by index in the configuration's
+        /// ([`crate::config::RobotsConfig::joint_state_topics`]): its names are its robots' own;
+        /// `None`: named as the model names the joints (a CSV trajectory's columns).
+        topic: Option<usize>,
         /// The message.
         state: JointState,
     },
@@ -88,6 +92,12 @@ pub enum ReplayError {
     /// A topic to read (the joint states' or a cloud topic) is not a valid ROS 2 name.
     #[error(transparent)]
     Name(#[from] NameError),
+    /// `--topic` names the one robot's joint-state topic; a cell's robots each have their own.
+    #[error("--topic replaces the joint-state topic of the one robot of robot.*; the {robots} robots of robots.names are read on their robots.NAME.joint_states")]
+    TopicOfCell {
+        /// How many robots the cell has.
+        robots: usize,
+    },
     /// The configuration does not fit the robot: thresholds for a cylinder it does not have.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
@@ -150,6 +160,8 @@ pub struct Replayer {
     pub clouds: CloudCounts,
     /// Joint states that name none of the robot's joints (another robot's on the same topic).
     pub joint_states_ignored: u64,
+    /// Each joint-state topic and the robots (by index) whose joint states it carries.
+    joint_topics: Vec<(String, Vec<usize>)>,
     /// An event has been applied (the recording's clock has started).
     started: bool,
 }
@@ -169,6 +181,7 @@ impl Replayer {
             source_name: source_name.to_string(),
             clouds: CloudCounts::default(),
             joint_states_ignored: 0,
+            joint_topics: config.robots.joint_state_topics(),
             started: false,
         })
     }
@@ -192,8 +205,16 @@ impl Replayer {
             self.tracker.map_made_at(now);
         }
         match event {
-            Event::Joints { time_ns, state } => {
-                match self.tracker.joint_state(&state.input(), now) {
+            Event::Joints {
+                time_ns,
+                topic,
+                state,
+            } => {
+                let taken = match topic.and_then(|t| self.joint_topics.get(t)) {
+                    Some((_, robots)) => self.tracker.joint_state_of(robots, &state.input(), now),
+                    None => self.tracker.joint_state(&state.input(), now),
+                };
+                match taken {
                     Ok(_) => {}
                     Err(Rejection::NoKnownJoint(_)) => {
                         self.joint_states_ignored += 1;
@@ -265,9 +286,9 @@ impl Replayer {
     }
 }
 
-/// The topics a recording is read for: the joint states', and the configured clouds' with the
-/// transforms they need.
-pub fn bag_topics(config: &Config, joint_topic: &str) -> Result<BagTopics, ReplayError> {
+/// The topics a recording is read for: the robots' joint states' (`joint_topic` in place of the
+/// one robot's), and the configured clouds' with the transforms they need.
+pub fn bag_topics(config: &Config, joint_topic: Option<&str>) -> Result<BagTopics, ReplayError> {
     let names = NodeNames::new(crate::config::NODE_NAME, &RosArgs::default())?;
     let clouds = config
         .clouds
@@ -275,8 +296,18 @@ pub fn bag_topics(config: &Config, joint_topic: &str) -> Result<BagTopics, Repla
         .iter()
         .map(|t| names.resolve(t))
         .collect::<Result<Vec<_>, _>>()?;
+    let joint_states = match (joint_topic, config.robots.robots.len()) {
+        (Some(topic), 1) => vec![names.resolve(topic)?],
+        (Some(_), robots) => return Err(ReplayError::TopicOfCell { robots }),
+        (None, _) => config
+            .robots
+            .joint_state_topics()
+            .iter()
+            .map(|(topic, _)| names.resolve(topic))
+            .collect::<Result<_, _>>()?,
+    };
     Ok(BagTopics {
-        joint_states: names.resolve(joint_topic)?,
+        joint_states,
         clouds,
     })
 }
@@ -303,6 +334,7 @@ pub fn trajectory_events(trajectory: &JointTrajectory) -> impl Iterator<Item = E
         let time_ns = (time * 1e9).round() as i64;
         Event::Joints {
             time_ns,
+            topic: None,
             state: JointState {
                 header: Header {
                     stamp: Time::from_nanos(time_ns),
