@@ -131,7 +131,12 @@ def test_markers_show_each_cylinder_and_the_closest_points(nodes, dds):
     message, array = client.ask_with(markers, lambda m: m.markers[0].header.stamp, list(positions),
                                      list(positions.values()))
     reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, positions)
-    assert len(array.markers) == 2 * len(reference)
+    assert len([m for m in array.markers if m.ns in ("cylinders", "closest_points")]) == 2 * len(reference)
+    # A line to each cylinder's nearest self partner; with the wrist unknown none of the nearest is known (a
+    # partner of each has no pose): every one deleted.
+    pairs = [m for m in array.markers if m.ns == "self_pairs"]
+    assert sorted(m.id for m in pairs) == list(range(len(reference))) and len(array.markers) == 3 * len(reference)
+    assert all(m.action == 2 for m in pairs)
     for i, (ref, distance) in enumerate(zip(reference, message.cylinders)):
         body = next(m for m in array.markers if m.ns == "cylinders" and m.id == i)
         line = next(m for m in array.markers if m.ns == "closest_points" and m.id == i)

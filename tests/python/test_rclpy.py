@@ -313,8 +313,8 @@ def ask_with(ros, arm, positions, arrays, header_of, what):
 
 
 def test_markers_decode_in_rclpy_one_body_and_one_line_per_cylinder(ros, odt):
-    """For an answered joint state: per cylinder a body in the world frame at the reference pose and size, and a
-    line between the answer's closest points."""
+    """For an answered joint state: per cylinder a body in the world frame at the reference pose and size, a line
+    between the answer's closest points, and one to its nearest self partner."""
     arrays = ros.collect(MarkerArray, "/distance_markers", 10)
     arm = odt.arm()
 
@@ -322,7 +322,14 @@ def test_markers_decode_in_rclpy_one_body_and_one_line_per_cylinder(ros, odt):
     message, array = ask_with(ros, arm, README_POSE, arrays, lambda a: a.markers[0].header if a.markers else None,
                               "markers")
     reference = cylinder_world_poses(SHIPPED_URDF, SHIPPED_DESCRIPTION, README_POSE)
-    assert len(array.markers) == 2 * len(reference)
+    assert len([m for m in array.markers if m.ns in ("cylinders", "closest_points")]) == 2 * len(reference)
+    # Per cylinder with self partners (every one of the shipped arm), a line to its nearest: added where one is
+    # within the margin, with two points.
+    pairs = [m for m in array.markers if m.ns == "self_pairs"]
+    assert sorted(m.id for m in pairs) == list(range(len(reference)))
+    assert all(m.type == Marker.LINE_LIST and len(m.points) == (2 if m.action == Marker.ADD else 0) for m in pairs)
+    assert any(m.action == Marker.ADD for m in pairs)
+    assert len(array.markers) == 3 * len(reference)
     greens = []
     for i, (ref, distance) in enumerate(zip(reference, message.cylinders)):
         body = next(m for m in array.markers if m.ns == "cylinders" and m.id == i)

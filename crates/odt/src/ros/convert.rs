@@ -1,6 +1,6 @@
 //! Messages to core types on the way in, core results to messages on the way out: nothing else.
 
-use crate::distance::{CylinderDistance, Status};
+use crate::distance::{CylinderDistance, PairKind, Status};
 use crate::robot::{Cylinder, RobotModel};
 use crate::tracking::{Distances, JointInput, StampedTransform, Verdict};
 
@@ -145,9 +145,11 @@ impl SafetyState {
 
 impl MarkerArray {
     /// RViz markers: each placed cylinder coloured from red (touching) to green (at the margin
-    /// or beyond), grey without a distance; a line between the closest points.
+    /// or beyond), grey without a distance; a line between the closest points; for each pair
+    /// entry a line between the cylinder's and its nearest partner's closest points (orange to
+    /// another robot, violet to its own).
     pub fn new(distances: &Distances, header: &Header) -> Self {
-        let mut markers = Vec::with_capacity(2 * distances.cylinders.len());
+        let mut markers = Vec::with_capacity(2 * distances.cylinders.len() + distances.pairs.len());
         let results = distances.cylinders.iter().zip(&distances.report.cylinders);
         for (i, (placed, result)) in results.enumerate() {
             let id = i32::try_from(i).unwrap_or(i32::MAX);
@@ -194,6 +196,40 @@ impl MarkerArray {
                 None => Marker {
                     action: Marker::DELETE,
                     ..base("closest_points", Marker::LINE_LIST)
+                },
+            });
+        }
+        for pair in &distances.pairs {
+            let (ns, color) = match pair.kind {
+                PairKind::Robot => ("robot_pairs", (1.0, 0.5, 0.0)),
+                PairKind::Own => ("self_pairs", (0.6, 0.2, 1.0)),
+            };
+            let base = Marker {
+                header: header.clone(),
+                ns: ns.into(),
+                id: i32::try_from(pair.cylinder).unwrap_or(i32::MAX),
+                kind: Marker::LINE_LIST,
+                ..Marker::default()
+            };
+            markers.push(match pair.points {
+                Some((p, q)) => Marker {
+                    action: Marker::ADD,
+                    scale: Vector3 {
+                        x: 0.01,
+                        ..Vector3::default()
+                    },
+                    color: ColorRGBA {
+                        r: color.0,
+                        g: color.1,
+                        b: color.2,
+                        a: 1.0,
+                    },
+                    points: vec![p.into(), q.into()],
+                    ..base
+                },
+                None => Marker {
+                    action: Marker::DELETE,
+                    ..base
                 },
             });
         }
