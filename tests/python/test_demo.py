@@ -169,6 +169,67 @@ def test_the_table_is_drawn_in_place_on_a_terminal(odt_bin, tmp_path):
     assert re.search(r"\x1b\[1;7m\w+ .*<- closest", last), last
 
 
+CELL_TRAJECTORY = REPO / "config" / "cell" / "demo.csv"
+CELL_DOMAIN = 62
+
+
+def test_the_cell_demo_drives_each_arm_on_its_own_topic_and_the_node_combines_them(odt_bin, tmp_path):
+    """`odt demo --cell`: two arms, each driver publishing its own joints (unprefixed) on its own topic, as the
+    cell's trajectory has them; the node shows both arms' cylinders, and pair_distances combines both arms'
+    joint states (their stamps) into robot pairs."""
+    dds = w.Dds(domain_id=CELL_DOMAIN)
+    readers = {robot: w.reader(dds, w.topic_name(f"/{robot}/joint_states"), w.JointState, depth=10_000)
+               for robot in ("left", "right")}
+    pairs = w.reader(dds, w.topic_name("/pair_distances"), w.PairDistanceArray, depth=10_000)
+    demo = LoggedProcess([odt_bin, "demo", "--cell", "--headless", "--duration", "6"], tmp_path / "demo.log",
+                         env={"ROS_DOMAIN_ID": str(CELL_DOMAIN)}, cwd=tmp_path)
+    received = {robot: [] for robot in readers}
+    arrays = []
+
+    def collect():
+        for robot, reader in readers.items():
+            received[robot].extend(s for s in reader.take(N=10_000) if not isinstance(s, w.InvalidSample))
+        arrays.extend(s for s in pairs.take(N=10_000) if not isinstance(s, w.InvalidSample))
+        return all(received.values()) and arrays
+
+    wait_until(collect, TIMEOUT)
+    demo.proc.wait(TIMEOUT + 6)
+    collect()
+    output = demo.output()
+    assert demo.proc.returncode == 0, output
+    rows = [line for line in CELL_TRAJECTORY.read_text().splitlines() if line and not line.startswith("#")]
+    header = rows[0].split(",")
+    data = np.array([[float(v) for v in row.split(",")] for row in rows[1:]])
+    lines = parse_lines(output)
+    assert len(lines) >= 10, output
+    stamps = {}
+    for robot, states in received.items():
+        by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in states}
+        stamps[robot] = set(by_stamp)
+        for stamp, line in lines.items():
+            if stamp not in by_stamp:
+                continue
+            state = by_stamp[stamp]
+            assert list(state.name) == SHIPPED_JOINTS
+            for name, value in zip(state.name, state.position):
+                column = header.index(f"{robot}/{name}")
+                assert abs(value - np.interp(line["t"], data[:, 0], data[:, column])) < 2e-3, (robot, name, line)
+    # One stamp a tick for both drivers.
+    assert len(stamps["left"] & stamps["right"]) >= 10
+    for line in lines.values():
+        assert [n.split("/")[0] for n in line["cylinders"]] == ["left"] * 7 + ["right"] * 7, line
+    published = stamps["left"] | stamps["right"]
+    for array in arrays:
+        assert list(array.robots) == ["left", "right"]
+        combined = [(t.sec, t.nanosec) for t in array.joint_state_stamps]
+        assert (array.header.stamp.sec, array.header.stamp.nanosec) in combined
+        # Each a stamp a driver published (zero: none from that arm yet), from this client's first one on.
+        assert all(stamp in published or stamp == (0, 0) or stamp < min(published) for stamp in combined), combined
+        assert {p.kind for p in array.pairs} == {w.PairDistance.ROBOT, w.PairDistance.SELF}
+    # The right arm reaches over the table towards the left one: some robot pair comes within the margin.
+    assert any(p.kind == w.PairDistance.ROBOT and p.status == w.PairDistance.OK for a in arrays for p in a.pairs)
+
+
 @pytest.mark.parametrize("args, message", [
     (["--params-file", SHIPPED_PARAMS], "needs --trajectory"),
     (["--rate", "0"], "--rate 0"),

@@ -41,6 +41,9 @@ enum Command {
         /// Joint states per second.
         #[arg(long, value_name = "HZ", default_value_t = 50.0)]
         rate: f64,
+        /// The shipped cell of two arms (config/cell), each driver on its own joint-state topic.
+        #[arg(long, conflicts_with_all = ["params_file", "trajectory"])]
+        cell: bool,
     },
     /// The ROS 2 node: joint states in, per-cylinder distances out (`--ros-args ...` as rclcpp
     /// nodes take them: -r __ns:=/NS, -r __node:=NAME, -r FROM:=TO, -p NAME:=VALUE,
@@ -280,6 +283,7 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
             headless,
             duration,
             rate,
+            cell,
         } => cli::demo::demo(
             &params,
             &cli::demo::DemoRequest {
@@ -287,6 +291,7 @@ fn run(command: Command, ros_args: Option<Vec<String>>) -> Result<()> {
                 duration,
                 rate,
                 trajectory,
+                cell,
             },
         ),
         Command::Robot(RobotCommand::Poses {

@@ -278,6 +278,30 @@ fn the_shipped_file_and_the_configuration_page_are_generated_from_the_schema() {
             param.name()
         );
     }
+    let cell_path = root.join("config/cell/params.yaml");
+    let mut cell = Parameters::default();
+    cell.read_file(&cell_path, NODE_NAME).unwrap();
+    let robots = match cell.get("robots.names") {
+        Some(ParamValue::StringArray(names)) => names.clone(),
+        other => panic!("config/cell/params.yaml: robots.names is {other:?}"),
+    };
+    assert_eq!(robots, ["left", "right"]);
+    for param in schema::SCHEMA
+        .iter()
+        .filter(|p| p.name().starts_with("robots.*."))
+    {
+        for robot in &robots {
+            let name = param.name().replacen('*', robot, 1);
+            assert!(
+                cell.get(&name).is_some(),
+                "{name} is not in config/cell/params.yaml"
+            );
+        }
+    }
+    let config = Config::from_parameters(cell).unwrap();
+    let model = config.robots.model().unwrap();
+    assert_eq!(model.parts().len(), 2);
+    assert_eq!(model.cylinders()[7].name, "right/base");
 }
 
 #[test]

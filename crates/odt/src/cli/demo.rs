@@ -41,6 +41,14 @@ const EMBEDDED: &[(&str, &str)] = &[
         "trajectories/demo.csv",
         include_str!("../../../../config/trajectories/demo.csv"),
     ),
+    (
+        "cell/params.yaml",
+        include_str!("../../../../config/cell/params.yaml"),
+    ),
+    (
+        "cell/demo.csv",
+        include_str!("../../../../config/cell/demo.csv"),
+    ),
 ];
 
 /// How `odt demo` runs, beyond the params file.
@@ -54,6 +62,8 @@ pub struct DemoRequest {
     /// The CSV joint trajectory played in a loop; `None`: the shipped one (only without a
     /// params file).
     pub trajectory: Option<PathBuf>,
+    /// The shipped cell of two arms and its motion instead of the one arm's.
+    pub cell: bool,
 }
 
 /// How often the table is redrawn, and plain lines printed.
@@ -79,10 +89,15 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         ),
         (None, trajectory) => {
             let dir = write_embedded()?;
-            let params_file = dir.path().join("params.yaml");
+            let (params, motion) = if request.cell {
+                ("cell/params.yaml", "cell/demo.csv")
+            } else {
+                ("params.yaml", "trajectories/demo.csv")
+            };
+            let params_file = dir.path().join(params);
             let trajectory = trajectory
                 .clone()
-                .unwrap_or_else(|| dir.path().join("trajectories/demo.csv"));
+                .unwrap_or_else(|| dir.path().join(motion));
             (Some(dir), params_file, trajectory)
         }
     };
@@ -133,10 +148,19 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         .context("starting the node's thread")?;
 
     let mut view = View::new(&robot, &config, table);
+    // Each robot's driver publishes its own joints, named as its URDF names them.
+    let drivers: Vec<(String, String)> = config
+        .robots
+        .robots
+        .iter()
+        .zip(robot.parts())
+        .map(|(entry, part)| (entry.joint_states.clone(), part.prefix()))
+        .collect();
     let player = PlayerSettings {
         dds,
         rate: request.rate,
         duration: request.duration,
+        drivers: &drivers,
     };
     let played = play(&trajectory, &player, player_stopped, |answer| {
         view.show(&answer)
@@ -227,7 +251,7 @@ impl View {
         Self {
             safety: config.safety.clone(),
             title: format!(
-                "ODT demo: {} {} in the shipped cell, distances from the node over DDS (/distances), margin {} m",
+                "ODT demo: {} {} in the cell, distances from the node over DDS (/distances), margin {} m",
                 robot.brand, robot.model, config.distance.margin
             ),
             table,

@@ -16,13 +16,16 @@ use super::NodeError;
 
 /// How the trajectory is played.
 #[derive(Clone, Copy, Debug)]
-pub struct PlayerSettings {
+pub struct PlayerSettings<'a> {
     /// The DDS domain and networks of the player's own node.
     pub dds: DdsSettings,
     /// Joint states per second.
     pub rate: f64,
     /// Stop after this long, s; `None`: until told to stop.
     pub duration: Option<f64>,
+    /// Per robot, its joint-state topic and the prefix of its joints in the trajectory (`""`:
+    /// all of them): each driver publishes its robot's joints without the prefix.
+    pub drivers: &'a [(String, String)],
 }
 
 /// A distance array from the node, and what it answers.
@@ -62,14 +65,30 @@ const REMEMBERED: usize = 256;
 /// distance array received.
 pub fn play(
     trajectory: &JointTrajectory,
-    settings: &PlayerSettings,
+    settings: &PlayerSettings<'_>,
     stop: smol::channel::Receiver<()>,
     mut on_answer: impl FnMut(Answer),
 ) -> Result<(), NodeError> {
     let names = NodeNames::new("odt_demo", &RosArgs::default())?;
     let context = settings.dds.context()?;
     let mut node = new_node(&context, &names, false)?;
-    let joint_states = publisher::<JointState>(&mut node, &names, "joint_states", reliable(10))?;
+    // Per driver: its publisher, and which of the trajectory's joints it publishes, by what name.
+    let mut drivers = Vec::with_capacity(settings.drivers.len());
+    for (topic, prefix) in settings.drivers {
+        let joints: Vec<(usize, String)> = trajectory
+            .joints
+            .iter()
+            .enumerate()
+            .filter_map(|(i, name)| {
+                name.strip_prefix(prefix.as_str())
+                    .map(|n| (i, n.to_string()))
+            })
+            .collect();
+        drivers.push((
+            publisher::<JointState>(&mut node, &names, topic, reliable(10))?,
+            joints,
+        ));
+    }
     let distances = subscription::<DistanceArray>(&mut node, &names, "distances", reliable(10))?;
     let safety = subscription::<SafetyState>(&mut node, &names, "safety", reliable(10))?;
     spin(&mut node)?;
@@ -95,16 +114,18 @@ pub fn play(
                     let time = if period > 0.0 { first + elapsed % period } else { first };
                     let positions = trajectory.at(time);
                     let stamp = Time::now();
-                    let message = JointState {
-                        header: Header { stamp, frame_id: String::new() },
-                        name: trajectory.joints.clone(),
-                        position: positions.clone(),
-                        velocity: Vec::new(),
-                        effort: Vec::new(),
-                    };
-                    // A node not yet matched or slow to acknowledge loses this one, as a real
-                    // driver's subscriber would: the next comes a tick later.
-                    let _ = joint_states.publish(message);
+                    for (publisher, joints) in &drivers {
+                        let message = JointState {
+                            header: Header { stamp, frame_id: String::new() },
+                            name: joints.iter().map(|(_, name)| name.clone()).collect(),
+                            position: joints.iter().map(|&(i, _)| positions[i]).collect(),
+                            velocity: Vec::new(),
+                            effort: Vec::new(),
+                        };
+                        // A node not yet matched or slow to acknowledge loses this one, as a real
+                        // driver's subscriber would: the next comes a tick later.
+                        let _ = publisher.publish(message);
+                    }
                     if sent.len() == REMEMBERED {
                         sent.pop_front();
                     }
