@@ -141,6 +141,37 @@ impl LocalCube {
     }
 }
 
+/// The closest points of two segments, each given by its center, unit direction and half
+/// length (the axes of two cylinders), as Ericson's closest-points-of-two-segments has it; a
+/// segment of length 0 is its center.
+fn closest_on_segments(
+    (c1, d1, h1): (&Vector3<f64>, &Vector3<f64>, f64),
+    (c2, d2, h2): (&Vector3<f64>, &Vector3<f64>, f64),
+) -> (Point3<f64>, Point3<f64>) {
+    // Parameters s, t along the unit directions, within [-h1, h1] and [-h2, h2].
+    let r = c1 - c2;
+    let b = d1.dot(d2);
+    let (c, f) = (d1.dot(&r), d2.dot(&r));
+    let denominator = 1.0 - b * b;
+    let mut s = if h1 > 0.0 && denominator > 1e-12 {
+        ((b * f - c) / denominator).clamp(-h1, h1)
+    } else {
+        0.0
+    };
+    let mut t = if h2 > 0.0 {
+        (b * s + f).clamp(-h2, h2)
+    } else {
+        0.0
+    };
+    if h1 > 0.0 {
+        s = (b * t - c).clamp(-h1, h1);
+    }
+    if h2 > 0.0 {
+        t = (b * s + f).clamp(-h2, h2);
+    }
+    (Point3::from(c1 + d1 * s), Point3::from(c2 + d2 * t))
+}
+
 /// A direction that separates the cylinder from the world up to some distance: every point `y`
 /// of an obstacle farther along `normal` than `reach` is at least `normal . y - reach` away.
 /// The direction of the best pair so far bounds every other cube at the cost of a dot product.
@@ -197,7 +228,9 @@ impl NarrowCylinder {
             let q = other.nearest_point(&p);
             (p, q, (q - p).norm())
         };
-        let (mut p, mut q, mut upper) = gap_from(self.nearest_point(&Point3::from(other.center)));
+        // From the point of this solid nearest the other's axis where the axes come closest.
+        let (_, _, on_other_axis) = self.capsule_gap(other);
+        let (mut p, mut q, mut upper) = gap_from(self.nearest_point(&on_other_axis));
         let mut lower = f64::NEG_INFINITY;
         let mut settled = false;
         for _ in 0..PAIR_ROUNDS {
@@ -316,11 +349,14 @@ impl NarrowCylinder {
 
     /// The center, world frame, and the radius of the smallest ball about it that holds the
     /// solid.
-    pub fn ball(&self) -> (Point3<f64>, f64) {
-        (
-            Point3::from(self.center),
-            self.half_height.hypot(self.radius),
-        )
+    /// A lower bound of the distance to another cylinder: their axes' distance less both radii
+    /// (each cylinder lies in the capsule about its axis); with the axes' closest points.
+    pub fn capsule_gap(&self, other: &NarrowCylinder) -> (f64, Point3<f64>, Point3<f64>) {
+        let (p, q) = closest_on_segments(
+            (&self.center, &self.axis, self.half_height),
+            (&other.center, &other.axis, other.half_height),
+        );
+        ((q - p).norm() - self.radius - other.radius, p, q)
     }
 
     /// The exact axis-aligned bounds, world frame.

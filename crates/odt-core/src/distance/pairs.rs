@@ -109,14 +109,13 @@ impl CylinderPairs {
         // Per cylinder and kind: a partner without a pose, and the best pair so far.
         let mut unknown = vec![[false; 2]; self.kinds.len()];
         let mut best: Vec<[Option<PairDistance>; 2]> = vec![[None; 2]; self.kinds.len()];
-        // The pairs nearest first by the balls about the centers (a lower bound), so that most
+        // The pairs nearest first by the capsules about the axes (a lower bound), so that most
         // pairs are passed over once both of their cylinders have a nearer partner.
         let mut order: Vec<(f64, usize, usize, PairKind)> = Vec::with_capacity(self.pairs.len());
         for &(i, j, kind) in &self.pairs {
             match (&solids[i], &solids[j]) {
                 (Some(a), Some(b)) => {
-                    let ((ca, ra), (cb, rb)) = (a.ball(), b.ball());
-                    let bound = (ca - cb).norm() - ra - rb;
+                    let (bound, _, _) = a.capsule_gap(b);
                     if bound <= margin {
                         order.push((bound, i, j, kind));
                     }
@@ -380,6 +379,50 @@ mod tests {
     }
 
     #[test]
+    fn the_capsule_bound_is_the_axes_distance_less_the_radii_and_never_above_the_gap() {
+        let mut random = SplitMix64(0xca5);
+        let mut unit = || random.unit();
+        for round in 0..400 {
+            let make = |unit: &mut dyn FnMut() -> f64| {
+                // A third on parallel axes, some of length 0.
+                let axis = if round % 3 == 0 {
+                    Vector3::new(0.3, -0.5, 0.8).normalize()
+                } else {
+                    Vector3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize()
+                };
+                let half = if round % 7 == 0 { 0.0 } else { unit() * 0.3 };
+                cylinder([unit(), unit(), unit()], axis, 0.01 + unit() * 0.1, half)
+            };
+            let (a, b) = (make(&mut unit), make(&mut unit));
+            let (na, nb) = (NarrowCylinder::new(&a), NarrowCylinder::new(&b));
+            let (bound, p, q) = na.capsule_gap(&nb);
+            // The axes' distance, sampled along both segments.
+            let along = |c: &PlacedCylinder, k: usize| {
+                let t = (k as f64 / 200.0 * 2.0 - 1.0) * c.half_height;
+                c.world_from_cylinder * Point3::new(0.0, 0.0, t)
+            };
+            let sampled = (0..=200)
+                .flat_map(|i| (0..=200).map(move |j| (i, j)))
+                .map(|(i, j)| (along(&a, i) - along(&b, j)).norm())
+                .fold(f64::INFINITY, f64::min);
+            let axes = (q - p).norm();
+            let spacing = (a.half_height + b.half_height) / 100.0;
+            assert!(
+                axes <= sampled + 1e-12 && axes >= sampled - spacing,
+                "{axes} vs {sampled}"
+            );
+            assert!(inside(&a, &p, 1e-12) && inside(&b, &q, 1e-12));
+            assert!((bound - (axes - a.radius - b.radius)).abs() < 1e-15);
+            let gap = cylinder_gap(&a, &b);
+            assert!(
+                bound <= gap.distance + 1e-12,
+                "{bound} above {}",
+                gap.distance
+            );
+        }
+    }
+
+    #[test]
     fn near_parallel_and_random_pairs_settle_with_the_points_inside_the_solids() {
         // A third of the pairs on axes parallel within 1e-3 rad: faces that meet at a small angle,
         // where projections alone creep.
@@ -421,7 +464,8 @@ mod tests {
             unsettled += usize::from(!g.settled);
             collisions += usize::from(g.in_collision);
         }
-        // Measured: 11 in 200,000 (bounds 2e-10 to 2e-5 m apart, the lower one reported).
+        // Measured: 7 in 200,000 (started where the axes come closest; 11, their bounds 2e-10 to
+        // 2e-5 m apart, when started from the other's center).
         assert!(
             unsettled * 2000 <= pairs,
             "{unsettled} of {pairs} unsettled"

@@ -102,7 +102,7 @@ fn cylinder_json(result: &CylinderDistance) -> Value {
 
 /// A smooth motion through the scenario's configurations and back to the first: every
 /// cylinder's pose eased (cosine) from one configuration to the next, `steps` per segment.
-fn trajectory(configs: &[ScenarioConfig], steps: usize) -> Vec<Vec<Option<PlacedCylinder>>> {
+pub fn trajectory(configs: &[ScenarioConfig], steps: usize) -> Vec<Vec<Option<PlacedCylinder>>> {
     let mut poses = Vec::new();
     for (k, from) in configs.iter().enumerate() {
         let to = &configs[(k + 1) % configs.len()];

@@ -11,6 +11,7 @@ use odt::cli::args::ParamsArgs;
 
 mod distance_bench;
 mod map_bench;
+mod pairs_bench;
 mod scenario;
 mod snapshot_bench;
 mod stats;
@@ -59,6 +60,28 @@ enum Command {
         /// Where to write the results (JSON).
         #[arg(long, value_name = "OUT")]
         json: PathBuf,
+    },
+    /// Time what robot and self pairs add to the map distances, in a cell of two arms on a peer
+    /// scenario (its arm, and its mirror image reaching in from the other side); writes the
+    /// steps' cylinders and pairs for FCL's distance of the same pairs.
+    PairsBench {
+        #[command(flatten)]
+        input: ScenarioArgs,
+        /// Repetitions of each step, interleaved.
+        #[arg(long, default_value_t = 5)]
+        reps: usize,
+        /// Trajectory steps between two consecutive configurations.
+        #[arg(long, default_value_t = 50)]
+        steps: usize,
+        /// Where to write the results (JSON).
+        #[arg(long, value_name = "OUT")]
+        json: PathBuf,
+        /// Where to write the steps' cylinders and the pairs (text).
+        #[arg(long, value_name = "OUT")]
+        poses: PathBuf,
+        /// How far the second arm stands from the first along x, m.
+        #[arg(long, value_name = "M", default_value_t = 0.8)]
+        offset: f64,
     },
     /// Time the CAD map build and the depth-cloud insertion on a peer scenario file, as the
     /// OctoMap peer times them (medians, fresh map each repetition); one JSON line per resolution.
@@ -137,6 +160,25 @@ fn run(command: Command) -> Result<()> {
                 steps,
                 snapshot,
                 json: &json,
+            },
+        ),
+        Command::PairsBench {
+            input,
+            reps,
+            steps,
+            json,
+            poses,
+            offset,
+        } => pairs_bench::bench(
+            &input.params.load()?,
+            &pairs_bench::BenchRequest {
+                scenario: &input.scenario,
+                resolutions: input.resolutions,
+                reps,
+                steps,
+                json: &json,
+                poses: &poses,
+                offset,
             },
         ),
         Command::MapBench { input, reps, json } => map_bench::bench(
