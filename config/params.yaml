@@ -108,7 +108,8 @@
       # Count the pairs of adjacent bodies too (links joined by one moving joint; MoveIt leaves them out). Default
       # false.
       adjacent: false
-      # Link pairs that are no self pairs, besides the SRDF's: entries "LINK_A LINK_B". Default [].
+      # Link pairs that do not count, besides the SRDF's: entries "LINK_A LINK_B" (in a cell the links' names
+      # NAME/LINK, and pairs of two robots too). Default [].
       disabled: []
     # The ROS 2 node (`odt run`): topics joint_states (in), distances, pair_distances, safety, distance_markers,
     # /diagnostics (out), services ~/save_map and ~/clear_map; names are remapped with --ros-args as for any ROS 2

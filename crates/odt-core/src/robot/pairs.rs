@@ -333,6 +333,12 @@ mod tests {
             placement.world_from_cylinder[1].is_none(),
             "a's j1 is unknown"
         );
+        // The self filter takes every robot's cylinders where they stand.
+        let filter = crate::robot::SelfFilter::new(&cell, &placement, 0.0);
+        for (x, on) in [(0.0, true), (1.0, true), (0.5, false), (1.15, false)] {
+            let point = nalgebra::Point3::new(x, 0.0, 0.05);
+            assert_eq!(filter.contains(&point), on, "{x}");
+        }
         // b's SRDF names b's links; the list names the cell's links, across robots too.
         let rules = PairRules {
             adjacent: false,

@@ -815,7 +815,8 @@ schema! {
     PAIRS_ADJACENT: Bool = "pairs.adjacent", None, Bool { default: false },
         "Count the pairs of adjacent bodies too (links joined by one moving joint; MoveIt leaves them out).";
     PAIRS_DISABLED: Strings = "pairs.disabled", None, Strings { entries: None },
-        "Link pairs that are no self pairs, besides the SRDF's: entries \"LINK_A LINK_B\".";
+        "Link pairs that do not count, besides the SRDF's: entries \"LINK_A LINK_B\" (in a cell the links' names \
+         NAME/LINK, and pairs of two robots too).";
     NODE_SERVICE_MAPPING: Text = "node.service_mapping", None,
         Text { default: "fastrtps", rule: TextRule::OneOf(&["fastrtps", "cyclonedds"]) },
         "How the services are carried over DDS, as the caller's ROS middleware does it: \"fastrtps\" \
