@@ -799,20 +799,29 @@ mod tests {
         }
     }
 
+    /// The verdict of `cylinders` for a fresh joint state and map, at `at_s`.
+    fn judged(
+        monitor: &mut SafetyMonitor,
+        cylinders: &[(&str, Vec<Observation>)],
+        at_s: f64,
+    ) -> Verdict {
+        let situation = Situation {
+            stamp_ns: 7,
+            joint_state_age: 0.0,
+            map_age: 0.0,
+            cylinders,
+            no_pose: &[],
+        };
+        monitor.assess(&situation, (at_s * 1e9) as i64)
+    }
+
     /// The verdict of two cylinders at these distances (any obstacle, at rest).
     fn assess(monitor: &mut SafetyMonitor, distances: [CylinderDistance; 2], at_s: f64) -> Verdict {
         let cylinders = [
             ("a", vec![observe(Obstacle::Any, distances[0], 0.0)]),
             ("b", vec![observe(Obstacle::Any, distances[1], 0.0)]),
         ];
-        let situation = Situation {
-            stamp_ns: 7,
-            joint_state_age: 0.0,
-            map_age: 0.0,
-            cylinders: &cylinders,
-            no_pose: &[],
-        };
-        monitor.assess(&situation, (at_s * 1e9) as i64)
+        judged(monitor, &cylinders, at_s)
     }
 
     #[test]
@@ -863,15 +872,7 @@ mod tests {
             ..observe(Obstacle::Robot, at(Status::Ok, distance), 0.5)
         };
         let judge = |monitor: &mut SafetyMonitor, observation: Observation| {
-            let cylinders = [("a", vec![observation])];
-            let situation = Situation {
-                stamp_ns: 7,
-                joint_state_age: 0.0,
-                map_age: 0.0,
-                cylinders: &cylinders,
-                no_pose: &[],
-            };
-            monitor.assess(&situation, 0)
+            judged(monitor, &[("a", vec![observation])], 0.0)
         };
         // Both at 0.5 m/s: S_p = 0.5 * 0.4 + 0.5 * 0.1 + 0.5 * 0.3 + 0.04 = 0.44.
         let v = judge(&mut monitor, robot(0.43, Some(0.5)));
