@@ -706,6 +706,47 @@ def test_clean_shutdown_on_signals(nodes, dds, sig):
     assert "shutting down" in node.output()
 
 
+ENCLAVE_FILES = ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s",
+                 "permissions.p7s"]
+
+
+def sros2_keystore(root, enclave, missing=None):
+    """A keystore laid out as SROS2 lays it out, its enclave's files present but `missing` (placeholders: this
+    build checks that they are there, not what they hold)."""
+    directory = root / "enclaves" / enclave.strip("/")
+    directory.mkdir(parents=True)
+    for name in ENCLAVE_FILES:
+        if name != missing:
+            (directory / name).write_text("placeholder\n")
+    return root
+
+
+@pytest.mark.parametrize("missing", ["permissions.p7s", None])
+def test_enforced_dds_security_is_never_run_unsecured(odt_bin, tmp_path, missing):
+    """ROS_SECURITY_ENABLE=true with ROS_SECURITY_STRATEGY=Enforce: a missing file of the enclave is named, and a
+    complete enclave is refused too, since this build has no DDS Security; either way the node exits 1 before it
+    opens DDS."""
+    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt", missing)
+    env = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(keystore)}
+    node = OdtNode(odt_bin, tmp_path / "node.log", ros_args=["--enclave", "/cell/odt"], env=env)
+    wait_until(lambda: not node.running())
+    assert node.proc.returncode == 1
+    expected = (f"{keystore}/enclaves/cell/odt/{missing}: missing" if missing else "no DDS Security yet")
+    assert expected in node.output() and "does not run unsecured" in node.output(), node.output()
+
+
+def test_permissive_dds_security_runs_unsecured_and_says_so(nodes, dds, tmp_path):
+    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt")
+    env = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Permissive",
+           "ROS_SECURITY_KEYSTORE": str(keystore)}
+    node = nodes(ros_args=["--enclave", "/cell/odt"], env=env)
+    client = Client(dds)
+    client.wait_for_node()
+    client.ask(SHIPPED_JOINTS, [0.0] * 6)
+    output = node.output()
+    assert "[WARN]" in output and "running UNSECURED" in output and "no DDS Security yet" in output, output
+
+
 @pytest.mark.parametrize("ros_args, env, words", [
     (["-p", "node.bogus:=1"], {}, "unknown parameter 'node.bogus'"),
     (["-p", "node.service_mapping:=zenoh"], {}, "node.service_mapping"),

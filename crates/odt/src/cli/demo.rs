@@ -114,6 +114,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         .check_cylinders(robot.cylinders().iter().map(|c| c.name.as_str()))?;
     let trajectory = JointTrajectory::read_csv(&trajectory_file, &robot)?;
     let dds = DdsSettings::from_environment(|name| std::env::var(name).ok())?;
+    let security = crate::ros::security::from_environment(|name| std::env::var(name).ok(), None)?;
     let table = !request.headless && std::io::stdout().is_terminal();
 
     let (node_stop, node_stopped) = smol::channel::bounded(1);
@@ -134,6 +135,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         // The node's log would tear the table apart.
         stdout_logs: !table,
         parameters: declared,
+        security,
     };
     let node_config = config.clone();
     let node_done = player_stop.clone();

@@ -30,6 +30,10 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
     let declared = declared(&parameters);
     let config = Config::from_parameters(parameters)?;
     let dds = DdsSettings::from_environment(|name| std::env::var(name).ok())?;
+    let security = crate::ros::security::from_environment(
+        |name| std::env::var(name).ok(),
+        ros.enclave.as_deref(),
+    )?;
 
     let (stop, stopped) = smol::channel::bounded(1);
     let mut signals = 0u32;
@@ -50,6 +54,7 @@ pub fn run(params: &ParamsArgs, ros_args: &[String]) -> Result<()> {
         rosout_logs: ros.rosout_logs,
         stdout_logs: ros.stdout_logs,
         parameters: declared,
+        security,
     };
     crate::ros::run(&config, &settings, stopped)?;
     Ok(())

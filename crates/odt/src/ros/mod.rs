@@ -15,6 +15,7 @@ mod node;
 pub mod parameters;
 pub mod player;
 pub mod save;
+pub mod security;
 mod sensing;
 
 pub use dds::DdsSettings;

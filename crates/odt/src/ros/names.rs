@@ -106,6 +106,8 @@ pub struct RosArgs {
     pub rosout_logs: bool,
     /// Log lines go to the console (default; `--disable-stdout-logs` turns it off).
     pub stdout_logs: bool,
+    /// `-e`/`--enclave NAME`: the security enclave (the last one given).
+    pub enclave: Option<String>,
 }
 
 impl Default for RosArgs {
@@ -117,6 +119,7 @@ impl Default for RosArgs {
             log_level: LogLevel::Info,
             rosout_logs: true,
             stdout_logs: true,
+            enclave: None,
         }
     }
 }
@@ -162,10 +165,7 @@ impl RosArgs {
                 "--disable-stdout-logs" => parsed.stdout_logs = false,
                 // ODT uses no external logging library: nothing to switch.
                 "--enable-external-lib-logs" | "--disable-external-lib-logs" => {}
-                // Security enclaves need DDS security, which ODT does not enable.
-                "-e" | "--enclave" => {
-                    value(arg)?;
-                }
+                "-e" | "--enclave" => parsed.enclave = Some(value(arg)?),
                 other => return Err(RosArgsError::Unknown(other.into())),
             }
         }

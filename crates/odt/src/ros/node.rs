@@ -50,11 +50,17 @@ pub struct NodeSettings {
     pub stdout_logs: bool,
     /// The parameters, as its parameter services serve them.
     pub parameters: Vec<Declared>,
+    /// The DDS Security it runs with (SROS2's switches).
+    pub security: super::security::Security,
 }
 
 /// Why the node could not start, or had to stop.
 #[derive(Debug, Error)]
 pub enum NodeError {
+    /// DDS Security is enforced but cannot be given (a missing file of the enclave, or this
+    /// build has none).
+    #[error("DDS Security: {0}")]
+    Security(String),
     /// A ROS 2 environment variable (`ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY`,
     /// `ROS_AUTOMATIC_DISCOVERY_RANGE`) has a value that cannot be used.
     #[error("environment variable {variable}: {message}")]
@@ -942,6 +948,9 @@ pub fn run(
     };
     for warning in &map_warnings {
         node.log(LogLevel::Warn, &format!("map: {warning}"));
+    }
+    if let super::security::Security::Unsecured(warning) = &settings.security {
+        node.log(LogLevel::Warn, warning);
     }
     let robot = node.tracker().robot();
     let started = format!(
