@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+import xml.etree.ElementTree as ET
 
 import cyclonedds.idl.annotations as annotate
 import numpy as np
@@ -20,7 +21,7 @@ import pytest
 import ros_wire as w
 from distance_checks import SHIPPED_MARGIN, WORLD_FRAME, DistanceCheck, check_distances, point
 from distance_reference import cylinder_world_poses, occupied_voxels_from_bt, read_octree
-from node_harness import (SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, Client,
+from node_harness import (REPO, SHIPPED_DESCRIPTION, SHIPPED_JOINTS, SHIPPED_PARAMS, SHIPPED_URDF, Client,
                           LoggedProcess, OdtNode, diagnostics_values, save_map, wait_until)
 
 
@@ -706,27 +707,57 @@ def test_clean_shutdown_on_signals(nodes, dds, sig):
     assert "shutting down" in node.output()
 
 
-ENCLAVE_FILES = ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s",
-                 "permissions.p7s"]
-
-
-def sros2_keystore(root, enclave, missing=None):
-    """A keystore laid out as SROS2 lays it out, its enclave's files present but `missing` (placeholders: this
-    build checks that they are there, not what they hold)."""
-    directory = root / "enclaves" / enclave.strip("/")
-    directory.mkdir(parents=True)
-    for name in ENCLAVE_FILES:
-        if name != missing:
-            (directory / name).write_text("placeholder\n")
+def sros2_keystore(root, *enclaves):
+    """A keystore as SROS2 lays it out, made by the tests' script with openssl."""
+    subprocess.run([sys.executable, str(REPO / "tests" / "sros2_keystore.py"), str(root),
+                    *(a for e in enclaves for a in ("--enclave", e))], check=True, capture_output=True)
     return root
+
+
+def openssl_ok(*args):
+    return subprocess.run(["openssl", *map(str, args)], capture_output=True, text=True)
+
+
+def test_the_tests_keystore_is_laid_out_and_signed_as_sros2_makes_it(tmp_path):
+    """Checked by openssl itself: each identity chains to the identity CA, the governance and each enclave's
+    permissions are S/MIME signed by the permissions CA; the permissions grant the enclave's subject ODT's own
+    topics (it subscribes to joint_states) or, read-only, its outputs (it may not publish joint_states)."""
+    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt", "/monitor:readonly")
+    public = keystore / "public"
+    assert {p.name for p in public.iterdir()} == {"ca.cert.pem", "identity_ca.cert.pem", "permissions_ca.cert.pem"}
+    assert (keystore / "private" / "ca.key.pem").is_file()
+    grants = {}
+    for enclave in ("cell/odt", "monitor"):
+        directory = keystore / "enclaves" / enclave
+        assert {p.name for p in directory.iterdir()} == {"cert.pem", "key.pem", "identity_ca.cert.pem",
+                                                         "permissions_ca.cert.pem", "governance.p7s",
+                                                         "permissions.xml", "permissions.p7s"}
+        verified = openssl_ok("verify", "-CAfile", public / "identity_ca.cert.pem", directory / "cert.pem")
+        assert verified.returncode == 0, verified.stderr
+        subject = openssl_ok("x509", "-in", directory / "cert.pem", "-noout", "-subject", "-nameopt", "RFC2253")
+        assert subject.stdout.strip() == f"subject=CN=/{enclave}", subject.stdout
+        for signed in ("permissions.p7s", "governance.p7s"):
+            content = openssl_ok("smime", "-verify", "-in", directory / signed, "-CAfile",
+                                 directory / "permissions_ca.cert.pem", "-text")
+            assert content.returncode == 0 and "Verification successful" in content.stderr, content.stderr
+        grant = ET.fromstring((directory / "permissions.xml").read_text()).find("permissions/grant")
+        assert grant.findtext("subject_name") == f"CN=/{enclave}" and grant.findtext("default") == "DENY"
+        grants[enclave] = {kind: {t.text for t in grant.iter(kind) for t in t.iter("topic")}
+                           for kind in ("publish", "subscribe")}
+    assert "rt/joint_states" in grants["cell/odt"]["subscribe"] and "rt/distances" in grants["cell/odt"]["publish"]
+    assert "rq/odt/save_mapRequest" in grants["cell/odt"]["subscribe"]
+    assert "rt/joint_states" not in grants["monitor"]["publish"] | grants["monitor"]["subscribe"]
+    assert "rt/distances" in grants["monitor"]["subscribe"]
 
 
 @pytest.mark.parametrize("missing", ["permissions.p7s", None])
 def test_enforced_dds_security_is_never_run_unsecured(odt_bin, tmp_path, missing):
     """ROS_SECURITY_ENABLE=true with ROS_SECURITY_STRATEGY=Enforce: a missing file of the enclave is named, and a
-    complete enclave is refused too, since this build has no DDS Security; either way the node exits 1 before it
-    opens DDS."""
-    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt", missing)
+    complete enclave (the tests' keystore) is refused too, since this build has no DDS Security; either way the
+    node exits 1 before it opens DDS."""
+    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt")
+    if missing:
+        (keystore / "enclaves" / "cell" / "odt" / missing).unlink()
     env = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(keystore)}
     node = OdtNode(odt_bin, tmp_path / "node.log", ros_args=["--enclave", "/cell/odt"], env=env)
     wait_until(lambda: not node.running())
