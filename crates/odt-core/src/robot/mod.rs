@@ -80,10 +80,6 @@ pub struct RobotModel {
 pub struct RobotPart {
     /// The robot's name; `""` for the one robot of a model not combined.
     pub name: String,
-    /// The robot's maker and model, from its description.
-    pub brand: String,
-    /// The robot's model.
-    pub model: String,
     /// Its links, by index in [`KinematicTree::links`].
     pub links: Range<usize>,
     /// Its joints, by index in [`KinematicTree::joints`].
@@ -177,8 +173,6 @@ impl RobotModel {
             .collect::<Result<_, _>>()?;
         let parts = vec![RobotPart {
             name: String::new(),
-            brand: description.brand.clone(),
-            model: description.model.clone(),
             links: 0..urdf.tree.links().len(),
             joints: 0..urdf.tree.joints().len(),
             cylinders: 0..description.cylinders.len(),
@@ -245,8 +239,6 @@ impl RobotModel {
             cylinder_link.extend(robot.cylinder_link.iter().map(|l| l + link_start));
             parts.push(RobotPart {
                 name: name.clone(),
-                brand: robot.brand.clone(),
-                model: robot.model.clone(),
                 links: link_start..links.len(),
                 joints: joint_start..joints.len(),
                 cylinders: cylinder_start..cylinders.len(),
@@ -283,12 +275,6 @@ impl RobotModel {
             .iter()
             .position(|p| p.cylinders.contains(&cylinder))
             .unwrap_or(0)
-    }
-
-    /// The robot (by index in [`Self::parts`]) a joint belongs to; `None` for a joint that
-    /// mounts a robot in a cell.
-    pub fn part_of_joint(&self, joint: usize) -> Option<usize> {
-        self.parts.iter().position(|p| p.joints.contains(&joint))
     }
 
     /// The robot (by index in [`Self::parts`]) a link belongs to; `None` for a cell's world link.

@@ -600,7 +600,6 @@ fn distance_query(p: &mut ParamReader) -> Result<DistanceQuery, ConfigError> {
     })
 }
 
-/// A pose from a translation (m) and roll, pitch, yaw (rad).
 /// The robots: the one of `robot.*` and `world_from_root.*`, or each of `robots.names` by its
 /// `robots.NAME.*` (then no `robot.*` may be set: it would be ignored).
 fn robots_config(p: &mut ParamReader) -> Result<RobotsConfig, ConfigError> {
@@ -726,6 +725,7 @@ fn packages(p: &ParamReader, param: &str, entries: Vec<String>) -> Result<Packag
     Ok(packages)
 }
 
+/// A pose from a translation (m) and roll, pitch, yaw (rad).
 fn pose([x, y, z]: [f64; 3], [roll, pitch, yaw]: [f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(x, y, z),
