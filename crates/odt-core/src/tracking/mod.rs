@@ -704,6 +704,32 @@ impl Tracker {
             self.robot.place_into(&ahead, &mut self.ahead);
             self.robot.place_into(&behind, &mut self.behind);
         }
+        // With speeds: per robot, a bound of the speed of any point of its cylinders (none while
+        // one of them has none), for the robot pairs out of range; only where some are.
+        let out_of_range = distances
+            .pairs
+            .iter()
+            .any(|p| p.kind == PairKind::Robot && p.other.is_none());
+        let fastest: Vec<Option<f64>> = if ssm && out_of_range {
+            let anywhere = CylinderDistance {
+                status: Status::OutOfRange,
+                distance: f64::INFINITY,
+                in_collision: false,
+                closest: None,
+            };
+            self.robot
+                .parts()
+                .iter()
+                .map(|part| {
+                    part.cylinders
+                        .clone()
+                        .map(|c| self.speed(c, &anywhere))
+                        .try_fold(0.0, |fastest: f64, speed| speed.map(|s| fastest.max(s)))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let observations: Vec<(&str, Vec<Observation>)> = self
             .robot
             .cylinders()
@@ -738,7 +764,7 @@ impl Tracker {
                     .pairs
                     .iter()
                     .find(|p| p.cylinder == c && p.kind == PairKind::Robot);
-                observations.extend(robot.map(|pair| self.robot_observation(pair, ssm)));
+                observations.extend(robot.map(|pair| self.robot_observation(pair, ssm, &fastest)));
                 (cylinder.name.as_str(), observations)
             })
             .collect();
@@ -793,8 +819,14 @@ impl Tracker {
     }
 
     /// A cylinder's nearest of another robot as an obstacle; with `speeds`, the approach speed
-    /// of each towards the other (out of range: the fastest of the other robots' cylinders).
-    fn robot_observation(&self, pair: &PairDistance, speeds: bool) -> Observation {
+    /// of each towards the other (out of range: the fastest of the other robots, `fastest`
+    /// per robot).
+    fn robot_observation(
+        &self,
+        pair: &PairDistance,
+        speeds: bool,
+        fastest: &[Option<f64>],
+    ) -> Observation {
         let as_seen = |points: Option<(Point3<f64>, Point3<f64>)>| CylinderDistance {
             status: pair.status,
             distance: pair.distance,
@@ -811,10 +843,11 @@ impl Tracker {
             let mine = self.robot.part_of_cylinder(pair.cylinder);
             let theirs = match pair.other {
                 Some(other) => self.speed(other, &as_seen(pair.points.map(|(p, q)| (q, p)))),
-                None => (0..self.robot.cylinders().len())
-                    .filter(|&o| self.robot.part_of_cylinder(o) != mine)
-                    .map(|o| self.speed(o, &distance))
-                    .try_fold(0.0, |fastest: f64, speed| speed.map(|s| fastest.max(s))),
+                None => fastest
+                    .iter()
+                    .enumerate()
+                    .filter(|&(robot, _)| robot != mine)
+                    .try_fold(0.0, |bound: f64, (_, speed)| speed.map(|s| bound.max(s))),
             };
             (self.speed(pair.cylinder, &distance), theirs)
         } else {

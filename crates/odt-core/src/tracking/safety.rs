@@ -219,18 +219,7 @@ impl Ssm {
     /// The protective separation distance for a robot approaching at `approach_speed` (m/s,
     /// >= 0) an obstacle of `obstacle` (any: as sensed), with ODT's own `delay` (s) added to the reaction time.
     pub fn separation(&self, approach_speed: f64, delay: f64, obstacle: Obstacle) -> Separation {
-        let reaction_time = self.reaction_time + delay.max(0.0);
-        let sensed = obstacle != Obstacle::Static;
-        let with = |human_speed: f64| Separation {
-            human: human_speed * (reaction_time + self.stopping_time),
-            reaction: approach_speed * reaction_time,
-            stopping: self.stopping_distance(approach_speed),
-            intrusion: if sensed { self.intrusion_distance } else { 0.0 },
-            sensor: if sensed { self.sensor_uncertainty } else { 0.0 },
-            robot: self.robot_uncertainty,
-            human_speed,
-            reaction_time,
-        };
+        let with = |human_speed: f64| self.terms(approach_speed, delay, obstacle, human_speed);
         if self.iso13855_speed {
             let fast = with(ISO13855_SPEED);
             if fast.total() <= ISO13855_LIMIT {
@@ -251,14 +240,32 @@ impl Ssm {
         obstacle_speed: f64,
         delay: f64,
     ) -> Separation {
+        self.terms(approach_speed, delay, Obstacle::Robot, obstacle_speed)
+    }
+
+    /// The terms of `S_p` towards `obstacle` approaching at `obstacle_speed` (a human's, or
+    /// another robot's): `C` and `Z_d` for sensed obstacles only, `Z_r` for each robot.
+    fn terms(
+        &self,
+        approach_speed: f64,
+        delay: f64,
+        obstacle: Obstacle,
+        obstacle_speed: f64,
+    ) -> Separation {
         let reaction_time = self.reaction_time + delay.max(0.0);
+        let sensed = matches!(obstacle, Obstacle::Sensed | Obstacle::Any);
+        let robots = if obstacle == Obstacle::Robot {
+            2.0
+        } else {
+            1.0
+        };
         Separation {
             human: obstacle_speed * (reaction_time + self.stopping_time),
             reaction: approach_speed * reaction_time,
             stopping: self.stopping_distance(approach_speed),
-            intrusion: 0.0,
-            sensor: 0.0,
-            robot: 2.0 * self.robot_uncertainty,
+            intrusion: if sensed { self.intrusion_distance } else { 0.0 },
+            sensor: if sensed { self.sensor_uncertainty } else { 0.0 },
+            robot: robots * self.robot_uncertainty,
             human_speed: obstacle_speed,
             reaction_time,
         }

@@ -150,16 +150,15 @@ impl MarkerArray {
     /// another robot, violet to its own).
     pub fn new(distances: &Distances, header: &Header) -> Self {
         let mut markers = Vec::with_capacity(2 * distances.cylinders.len() + distances.pairs.len());
+        let base = |ns: &str, index: usize, kind: i32| Marker {
+            header: header.clone(),
+            ns: ns.into(),
+            id: i32::try_from(index).unwrap_or(i32::MAX),
+            kind,
+            ..Marker::default()
+        };
         let results = distances.cylinders.iter().zip(&distances.report.cylinders);
         for (i, (placed, result)) in results.enumerate() {
-            let id = i32::try_from(i).unwrap_or(i32::MAX);
-            let base = |ns: &str, kind: i32| Marker {
-                header: header.clone(),
-                ns: ns.into(),
-                id,
-                kind,
-                ..Marker::default()
-            };
             markers.push(match placed {
                 Some(c) => Marker {
                     action: Marker::ADD,
@@ -170,70 +169,58 @@ impl MarkerArray {
                         z: 2.0 * c.half_height,
                     },
                     color: color(result, distances.margin),
-                    ..base("cylinders", Marker::CYLINDER)
+                    ..base("cylinders", i, Marker::CYLINDER)
                 },
                 None => Marker {
                     action: Marker::DELETE,
-                    ..base("cylinders", Marker::CYLINDER)
+                    ..base("cylinders", i, Marker::CYLINDER)
                 },
             });
-            markers.push(match result.closest {
-                Some(pair) => Marker {
-                    action: Marker::ADD,
-                    scale: Vector3 {
-                        x: 0.01,
-                        ..Vector3::default()
-                    },
-                    color: ColorRGBA {
-                        r: 1.0,
-                        g: 1.0,
-                        b: 1.0,
-                        a: 1.0,
-                    },
-                    points: vec![pair.cylinder_point.into(), pair.obstacle_point.into()],
-                    ..base("closest_points", Marker::LINE_LIST)
-                },
-                None => Marker {
-                    action: Marker::DELETE,
-                    ..base("closest_points", Marker::LINE_LIST)
-                },
-            });
+            let points = result
+                .closest
+                .map(|pair| (pair.cylinder_point, pair.obstacle_point));
+            markers.push(line(
+                base("closest_points", i, Marker::LINE_LIST),
+                points,
+                (1.0, 1.0, 1.0),
+            ));
         }
         for pair in &distances.pairs {
-            let (ns, color) = match pair.kind {
+            let (ns, rgb) = match pair.kind {
                 PairKind::Robot => ("robot_pairs", (1.0, 0.5, 0.0)),
                 PairKind::Own => ("self_pairs", (0.6, 0.2, 1.0)),
             };
-            let base = Marker {
-                header: header.clone(),
-                ns: ns.into(),
-                id: i32::try_from(pair.cylinder).unwrap_or(i32::MAX),
-                kind: Marker::LINE_LIST,
-                ..Marker::default()
-            };
-            markers.push(match pair.points {
-                Some((p, q)) => Marker {
-                    action: Marker::ADD,
-                    scale: Vector3 {
-                        x: 0.01,
-                        ..Vector3::default()
-                    },
-                    color: ColorRGBA {
-                        r: color.0,
-                        g: color.1,
-                        b: color.2,
-                        a: 1.0,
-                    },
-                    points: vec![p.into(), q.into()],
-                    ..base
-                },
-                None => Marker {
-                    action: Marker::DELETE,
-                    ..base
-                },
-            });
+            markers.push(line(
+                base(ns, pair.cylinder, Marker::LINE_LIST),
+                pair.points,
+                rgb,
+            ));
         }
         MarkerArray { markers }
+    }
+}
+
+/// `base` as a line of colour `rgb` between two points, or deleted without them.
+fn line(
+    base: Marker,
+    points: Option<(nalgebra::Point3<f64>, nalgebra::Point3<f64>)>,
+    (r, g, b): (f32, f32, f32),
+) -> Marker {
+    match points {
+        Some((p, q)) => Marker {
+            action: Marker::ADD,
+            scale: Vector3 {
+                x: 0.01,
+                ..Vector3::default()
+            },
+            color: ColorRGBA { r, g, b, a: 1.0 },
+            points: vec![p.into(), q.into()],
+            ..base
+        },
+        None => Marker {
+            action: Marker::DELETE,
+            ..base
+        },
     }
 }
 

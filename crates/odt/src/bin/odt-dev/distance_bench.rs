@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Result};
-use nalgebra::{Isometry3, Point3, Translation3};
+use nalgebra::{Isometry3, Translation3};
 use serde_json::{json, Value};
 
 use odt::cli::distance::{number, point};
@@ -154,11 +154,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         method: Method::BoundingBox,
         ..search
     };
-    let cad: Vec<Point3<f32>> = scenario
-        .cad_points
-        .iter()
-        .map(|p| Point3::new(p.x as f32, p.y as f32, p.z as f32))
-        .collect();
+    let cad = scenario.cad_points_f32();
     let motion = trajectory(&scenario.configs, request.steps.max(1));
     let mut out = std::io::stdout().lock();
     let mut results = Vec::new();

@@ -38,7 +38,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
     let resolutions = scenario.resolutions_or(&request.resolutions);
     let reps = request.reps.max(1);
     let to_f32 = |p: &Point3<f64>| Point3::new(p.x as f32, p.y as f32, p.z as f32);
-    let cad: Vec<Point3<f32>> = scenario.cad_points.iter().map(to_f32).collect();
+    let cad = scenario.cad_points_f32();
     let beams = beams_mesh(&scenario.beams);
     let mut results = Vec::new();
     for &resolution in &resolutions {

@@ -8,7 +8,6 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Result;
-use nalgebra::Point3;
 use serde_json::json;
 
 use odt::config::Config;
@@ -95,11 +94,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
     let counted = counted_pairs(n);
     let pairs = CylinderPairs::new(2 * n, counted.iter().copied());
     write_poses(request.poses, &motion, &counted)?;
-    let cad: Vec<Point3<f32>> = scenario
-        .cad_points
-        .iter()
-        .map(|p| Point3::new(p.x as f32, p.y as f32, p.z as f32))
-        .collect();
+    let cad = scenario.cad_points_f32();
     let mut out = std::io::stdout().lock();
     let mut results = Vec::new();
     for &resolution in &resolutions {

@@ -141,6 +141,14 @@ fn pose(q: &[f64], t: &[f64]) -> Option<Isometry3<f64>> {
 }
 
 impl Scenario {
+    /// The CAD samples in single precision, as OctoMap (and the peer) insert them.
+    pub fn cad_points_f32(&self) -> Vec<Point3<f32>> {
+        self.cad_points
+            .iter()
+            .map(|p| Point3::new(p.x as f32, p.y as f32, p.z as f32))
+            .collect()
+    }
+
     /// The resolutions asked for, or the scenario's own when none are.
     pub fn resolutions_or(&self, requested: &[f64]) -> Vec<f64> {
         if requested.is_empty() {

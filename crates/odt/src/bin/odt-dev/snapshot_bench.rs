@@ -51,7 +51,7 @@ pub fn bench(config: &Config, request: &SnapshotRequest) -> Result<()> {
         .with_context(|| format!("{}: the scenario has no sensor", request.scenario.display()))?;
     let robot = config.robots.model()?;
     let to_f32 = |p: &Point3<f64>| Point3::new(p.x as f32, p.y as f32, p.z as f32);
-    let cad: Vec<Point3<f32>> = scenario.cad_points.iter().map(to_f32).collect();
+    let cad = scenario.cad_points_f32();
     let max_range = request.max_range.unwrap_or(sensor.max_range);
     let mut results = Vec::new();
     for resolution in scenario.resolutions_or(&request.resolutions) {
