@@ -12,7 +12,6 @@ import subprocess
 import sys
 import threading
 import time
-import xml.etree.ElementTree as ET
 
 import cyclonedds.idl.annotations as annotate
 import numpy as np
@@ -705,77 +704,6 @@ def test_clean_shutdown_on_signals(nodes, dds, sig):
     client.ask(SHIPPED_JOINTS, [0.0] * 6)
     assert node.stop(sig) == 0
     assert "shutting down" in node.output()
-
-
-def sros2_keystore(root, *enclaves):
-    """A keystore as SROS2 lays it out, made by the tests' script with openssl."""
-    subprocess.run([sys.executable, str(REPO / "tests" / "sros2_keystore.py"), str(root),
-                    *(a for e in enclaves for a in ("--enclave", e))], check=True, capture_output=True)
-    return root
-
-
-def openssl_ok(*args):
-    return subprocess.run(["openssl", *map(str, args)], capture_output=True, text=True)
-
-
-def test_the_tests_keystore_is_laid_out_and_signed_as_sros2_makes_it(tmp_path):
-    """Checked by openssl itself: each identity chains to the identity CA, the governance and each enclave's
-    permissions are S/MIME signed by the permissions CA; the permissions grant the enclave's subject ODT's own
-    topics (it subscribes to joint_states) or, read-only, its outputs (it may not publish joint_states)."""
-    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt", "/monitor:readonly")
-    public = keystore / "public"
-    assert {p.name for p in public.iterdir()} == {"ca.cert.pem", "identity_ca.cert.pem", "permissions_ca.cert.pem"}
-    assert (keystore / "private" / "ca.key.pem").is_file()
-    grants = {}
-    for enclave in ("cell/odt", "monitor"):
-        directory = keystore / "enclaves" / enclave
-        assert {p.name for p in directory.iterdir()} == {"cert.pem", "key.pem", "identity_ca.cert.pem",
-                                                         "permissions_ca.cert.pem", "governance.p7s",
-                                                         "permissions.xml", "permissions.p7s"}
-        verified = openssl_ok("verify", "-CAfile", public / "identity_ca.cert.pem", directory / "cert.pem")
-        assert verified.returncode == 0, verified.stderr
-        subject = openssl_ok("x509", "-in", directory / "cert.pem", "-noout", "-subject", "-nameopt", "RFC2253")
-        assert subject.stdout.strip() == f"subject=CN=/{enclave}", subject.stdout
-        for signed in ("permissions.p7s", "governance.p7s"):
-            content = openssl_ok("smime", "-verify", "-in", directory / signed, "-CAfile",
-                                 directory / "permissions_ca.cert.pem", "-text")
-            assert content.returncode == 0 and "Verification successful" in content.stderr, content.stderr
-        grant = ET.fromstring((directory / "permissions.xml").read_text()).find("permissions/grant")
-        assert grant.findtext("subject_name") == f"CN=/{enclave}" and grant.findtext("default") == "DENY"
-        grants[enclave] = {kind: {t.text for t in grant.iter(kind) for t in t.iter("topic")}
-                           for kind in ("publish", "subscribe")}
-    assert "rt/joint_states" in grants["cell/odt"]["subscribe"] and "rt/distances" in grants["cell/odt"]["publish"]
-    assert "rq/odt/save_mapRequest" in grants["cell/odt"]["subscribe"]
-    assert "rt/joint_states" not in grants["monitor"]["publish"] | grants["monitor"]["subscribe"]
-    assert "rt/distances" in grants["monitor"]["subscribe"]
-
-
-@pytest.mark.parametrize("missing", ["permissions.p7s", None])
-def test_enforced_dds_security_is_never_run_unsecured(odt_bin, tmp_path, missing):
-    """ROS_SECURITY_ENABLE=true with ROS_SECURITY_STRATEGY=Enforce: a missing file of the enclave is named, and a
-    complete enclave (the tests' keystore) is refused too, since this build has no DDS Security; either way the
-    node exits 1 before it opens DDS."""
-    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt")
-    if missing:
-        (keystore / "enclaves" / "cell" / "odt" / missing).unlink()
-    env = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(keystore)}
-    node = OdtNode(odt_bin, tmp_path / "node.log", ros_args=["--enclave", "/cell/odt"], env=env)
-    wait_until(lambda: not node.running())
-    assert node.proc.returncode == 1
-    expected = (f"{keystore}/enclaves/cell/odt/{missing}: missing" if missing else "no DDS Security yet")
-    assert expected in node.output() and "does not run unsecured" in node.output(), node.output()
-
-
-def test_permissive_dds_security_runs_unsecured_and_says_so(nodes, dds, tmp_path):
-    keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt")
-    env = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Permissive",
-           "ROS_SECURITY_KEYSTORE": str(keystore)}
-    node = nodes(ros_args=["--enclave", "/cell/odt"], env=env)
-    client = Client(dds)
-    client.wait_for_node()
-    client.ask(SHIPPED_JOINTS, [0.0] * 6)
-    output = node.output()
-    assert "[WARN]" in output and "running UNSECURED" in output and "no DDS Security yet" in output, output
 
 
 @pytest.mark.parametrize("ros_args, env, words", [

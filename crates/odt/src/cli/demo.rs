@@ -135,7 +135,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         // The node's log would tear the table apart.
         stdout_logs: !table,
         parameters: declared,
-        security,
+        security: security.clone(),
     };
     let node_config = config.clone();
     let node_done = player_stop.clone();
@@ -160,6 +160,7 @@ pub fn demo(params: &ParamsArgs, request: &DemoRequest) -> Result<()> {
         .collect();
     let player = PlayerSettings {
         dds,
+        security: &security,
         rate: request.rate,
         duration: request.duration,
         drivers: &drivers,

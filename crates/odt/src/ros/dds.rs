@@ -14,6 +14,7 @@ use crate::config::RequestReplyMapping;
 
 use super::msg::RosMessage;
 use super::names::NodeNames;
+use super::security::Security;
 use super::NodeError;
 
 /// Where the node's DDS traffic may go, from the ROS 2 environment variables.
@@ -29,16 +30,35 @@ pub struct DdsSettings {
 const MAX_DOMAIN_ID: u16 = 232;
 
 impl DdsSettings {
-    /// A ROS 2 context on its own DomainParticipant in the settings' domain and networks.
-    pub(crate) fn context(&self) -> Result<Context, NodeError> {
-        let mut participant = DomainParticipantBuilder::new(self.domain_id);
-        if self.localhost_only {
-            participant = participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
-        }
-        let participant = participant
-            .build()
-            .map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
-        Context::from_domain_participant(participant).map_err(dds_error("context"))
+    /// A ROS 2 context on its own DomainParticipant in the settings' domain and networks, secured
+    /// as `security` asks, with the security it runs with: a permissive enclave that DDS Security
+    /// refuses runs unsecured, with the warning why.
+    pub fn context(&self, security: &Security) -> Result<(Context, Security), NodeError> {
+        let builder = || {
+            let participant = DomainParticipantBuilder::new(self.domain_id);
+            if self.localhost_only {
+                participant.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)])
+            } else {
+                participant
+            }
+        };
+        let (participant, security) = match security {
+            #[cfg(feature = "security")]
+            Security::Secured(enclave) => match super::security::secure(builder(), enclave).build()
+            {
+                Ok(participant) => (Ok(participant), security.clone()),
+                Err(e) => {
+                    let unsecured = enclave.refused(&e.to_string())?;
+                    (builder().build(), unsecured)
+                }
+            },
+            Security::Off | Security::Unsecured(_) => (builder().build(), security.clone()),
+        };
+        let participant =
+            participant.map_err(|e| NodeError::Dds(format!("domain participant: {e}")))?;
+        let context =
+            Context::from_domain_participant(participant).map_err(dds_error("context"))?;
+        Ok((context, security))
     }
 
     /// Reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE` through
@@ -92,7 +112,7 @@ impl DdsSettings {
 }
 
 /// A ROS 2 node of `context` named by `names`, with or without /rosout.
-pub(crate) fn new_node(
+pub fn new_node(
     context: &Context,
     names: &NodeNames,
     rosout: bool,
@@ -112,17 +132,19 @@ pub(crate) fn new_node(
 
 /// Starts the node's spinner on a thread of its own: it keeps graph discovery
 /// (ros_discovery_info) up to date.
-pub(crate) fn spin(node: &mut ros2_client::dds::Node) -> Result<(), NodeError> {
+pub fn spin(node: &mut ros2_client::dds::Node) -> Result<(), NodeError> {
     let spinner = node.spinner().map_err(dds_error("spinner"))?;
     std::thread::spawn(move || smol::block_on(spinner.spin()));
     Ok(())
 }
 
-pub(crate) fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
+/// A ros2-client error creating `what`, as the node's error.
+pub fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
     move |e| NodeError::Dds(format!("{what}: {e}"))
 }
 
-pub(crate) fn qos(reliability: Reliability, depth: usize) -> QosProfile {
+/// Volatile, keep last `depth`, with `reliability`.
+pub fn qos(reliability: Reliability, depth: usize) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(reliability)
         .durability(Durability::Volatile)
@@ -131,7 +153,7 @@ pub(crate) fn qos(reliability: Reliability, depth: usize) -> QosProfile {
 
 /// Reliable, and a publication that finds the window full fails at once: a subscriber that does
 /// not acknowledge must never hold up the node (ros2-client's default waits up to 100 ms).
-pub(crate) fn reliable(depth: usize) -> QosProfile {
+pub fn reliable(depth: usize) -> QosProfile {
     qos(
         Reliability::Reliable {
             when_full: WhenFull::Fail,
@@ -140,17 +162,19 @@ pub(crate) fn reliable(depth: usize) -> QosProfile {
     )
 }
 
-pub(crate) fn type_name<M: RosMessage>() -> MessageTypeName {
+/// The ROS type name of `M`.
+pub fn type_name<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
 }
 
 /// `name` resolved for this node (expanded, remapped), as ros2-client takes it.
-pub(crate) fn resolved(names: &NodeNames, name: &str) -> Result<Name, NodeError> {
+pub fn resolved(names: &NodeNames, name: &str) -> Result<Name, NodeError> {
     let resolved = names.resolve(name)?;
     Name::parse(&resolved).map_err(|e| NodeError::Dds(format!("name '{resolved}': {e}")))
 }
 
-pub(crate) fn publisher<M: RosMessage>(
+/// A publisher of `M` on the topic `name`, resolved for this node.
+pub fn publisher<M: RosMessage>(
     node: &mut ros2_client::dds::Node,
     names: &NodeNames,
     name: &str,
@@ -163,7 +187,8 @@ pub(crate) fn publisher<M: RosMessage>(
         .map_err(dds_error(name))
 }
 
-pub(crate) fn subscription<M: RosMessage + 'static>(
+/// A subscription to `M` on the topic `name`, resolved for this node.
+pub fn subscription<M: RosMessage + 'static>(
     node: &mut ros2_client::dds::Node,
     names: &NodeNames,
     name: &str,

@@ -6,7 +6,7 @@
 pub mod cdr;
 pub mod cloud;
 mod convert;
-mod dds;
+pub mod dds;
 mod diagnostics;
 mod log;
 pub mod msg;

@@ -698,6 +698,8 @@ struct Connected {
     sink: super::log::LogSink,
     /// The sensing thread's endpoints (none without cloud topics).
     sensing: Option<Endpoints>,
+    /// The DDS Security the participant runs with.
+    security: super::security::Security,
 }
 
 /// A participant in the settings' domain and, on it, the node with every topic, service and
@@ -709,7 +711,7 @@ fn connect(
 ) -> Result<Connected, NodeError> {
     let names = &settings.names;
     let before = DdsThreads::running();
-    let context = settings.dds.context()?;
+    let (context, security) = settings.dds.context(&settings.security)?;
     let threads = DdsThreads::running().started_since(&before);
     let mut ros_node = dds::new_node(&context, names, settings.rosout_logs)?;
     let sink = Logger::node_sink(
@@ -790,6 +792,7 @@ fn connect(
         outputs,
         sink,
         sensing,
+        security,
     })
 }
 
@@ -899,6 +902,7 @@ pub fn run(
         outputs,
         sink,
         sensing: endpoints,
+        security,
     } = connect(config, settings, &safety)?;
     let log = Logger::new(sink, settings.log_level);
     let (update_sender, map_updates) = smol::channel::bounded(1);
@@ -949,8 +953,23 @@ pub fn run(
     for warning in &map_warnings {
         node.log(LogLevel::Warn, &format!("map: {warning}"));
     }
-    if let super::security::Security::Unsecured(warning) = &settings.security {
-        node.log(LogLevel::Warn, warning);
+    match &security {
+        super::security::Security::Off => {}
+        super::security::Security::Unsecured(warning) => node.log(LogLevel::Warn, warning),
+        #[cfg(feature = "security")]
+        super::security::Security::Secured(enclave) => node.log(
+            LogLevel::Info,
+            &format!(
+                "DDS Security ({}): enclave '{}' ({})",
+                if enclave.enforce {
+                    "enforced"
+                } else {
+                    "permissive"
+                },
+                enclave.name,
+                enclave.directory.display()
+            ),
+        ),
     }
     let robot = node.tracker().robot();
     let started = format!(

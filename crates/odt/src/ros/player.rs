@@ -12,6 +12,7 @@ use crate::robot::JointTrajectory;
 use super::dds::{new_node, publisher, reliable, spin, subscription, DdsSettings};
 use super::msg::{DistanceArray, Header, JointState, SafetyState, Time};
 use super::names::{NodeNames, RosArgs};
+use super::security::Security;
 use super::NodeError;
 
 /// How the trajectory is played.
@@ -19,6 +20,8 @@ use super::NodeError;
 pub struct PlayerSettings<'a> {
     /// The DDS domain and networks of the player's own node.
     pub dds: DdsSettings,
+    /// Its DDS Security: the node's (the enclave must allow publishing the joint states).
+    pub security: &'a Security,
     /// Joint states per second.
     pub rate: f64,
     /// Stop after this long, s; `None`: until told to stop.
@@ -70,7 +73,7 @@ pub fn play(
     mut on_answer: impl FnMut(Answer),
 ) -> Result<(), NodeError> {
     let names = NodeNames::new("odt_demo", &RosArgs::default())?;
-    let context = settings.dds.context()?;
+    let (context, _) = settings.dds.context(settings.security)?;
     let mut node = new_node(&context, &names, false)?;
     // Per driver: its publisher, and which of the trajectory's joints it publishes, by what name.
     let mut drivers = Vec::with_capacity(settings.drivers.len());

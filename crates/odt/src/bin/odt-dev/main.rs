@@ -13,6 +13,7 @@ mod distance_bench;
 mod map_bench;
 mod pairs_bench;
 mod scenario;
+mod secure_client;
 mod snapshot_bench;
 mod stats;
 
@@ -39,6 +40,9 @@ struct ScenarioArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// A ROS 2 client of the node in an SROS2 enclave (the ROS_SECURITY_* environment): publishes
+    /// joint states, times the answers, may call a service; reports what it got and was refused.
+    SecureClient(secure_client::SecureClientArgs),
     /// Time the distance engine (search and the paper's bounding_box method) on a peer scenario
     /// file, its map built from the CAD samples as the peer builds it.
     Bench {
@@ -218,6 +222,7 @@ fn run(command: Command) -> Result<()> {
             Ok(())
         }
         Command::Docs { root } => write_docs(&root),
+        Command::SecureClient(args) => secure_client::run(&args),
     }
 }
 
