@@ -113,9 +113,12 @@ def test_enforced_dds_security_with_a_bad_enclave_exits_naming_it(odt_bin, tmp_p
     assert expected in node.output() and "does not run unsecured" in node.output(), node.output()
 
 
-def test_permissive_dds_security_without_its_files_runs_unsecured_and_says_so(odt_bin, tmp_path):
+@pytest.mark.parametrize("spoil", [missing_permissions, foreign_identity])
+def test_permissive_dds_security_with_a_bad_enclave_runs_unsecured_and_says_so(odt_bin, tmp_path, spoil):
+    """Any other strategy: a file missing (found before DDS starts) or an identity DDS Security refuses (the
+    participant then made again without it) leaves the node running unsecured, with a WARN that says why."""
     keystore = sros2_keystore(tmp_path / "keystore", "/cell/odt")
-    missing_permissions(keystore, keystore / "enclaves" / "cell" / "odt")
+    expected = spoil(keystore, keystore / "enclaves" / "cell" / "odt")
     env = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Permissive", "ROS_SECURITY_KEYSTORE": str(keystore)}
     node = OdtNode(odt_bin, tmp_path / "node.log", ros_args=["--enclave", "/cell/odt"], env=env)
     try:
@@ -127,7 +130,7 @@ def test_permissive_dds_security_without_its_files_runs_unsecured_and_says_so(od
         # Unsecured, the node's endpoints are discovered (the secured test's control).
         assert "rt/distances" in {s.topic_name for s in publications.take(N=1000)}
         output = node.output()
-        assert "[WARN]" in output and "running UNSECURED" in output and "permissions.p7s: missing" in output, output
+        assert "[WARN]" in output and "running UNSECURED" in output and expected in output, output
     finally:
         assert node.stop() == 0
 
