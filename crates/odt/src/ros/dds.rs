@@ -139,12 +139,12 @@ pub fn spin(node: &mut ros2_client::dds::Node) -> Result<(), NodeError> {
 }
 
 /// A ros2-client error creating `what`, as the node's error.
-pub fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
+pub(crate) fn dds_error(what: &str) -> impl Fn(ros2_client::CreateError) -> NodeError + '_ {
     move |e| NodeError::Dds(format!("{what}: {e}"))
 }
 
 /// Volatile, keep last `depth`, with `reliability`.
-pub fn qos(reliability: Reliability, depth: usize) -> QosProfile {
+pub(crate) fn qos(reliability: Reliability, depth: usize) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(reliability)
         .durability(Durability::Volatile)
@@ -163,7 +163,7 @@ pub fn reliable(depth: usize) -> QosProfile {
 }
 
 /// The ROS type name of `M`.
-pub fn type_name<M: RosMessage>() -> MessageTypeName {
+pub(crate) fn type_name<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
 }
 
