@@ -30,7 +30,8 @@ DAYS = 3650
 # ODT's topics and services, relative to the node's namespace (`~/` ones under the node's name).
 OUTPUTS = ["distances", "pair_distances", "safety", "distance_markers", "occupied_voxels"]
 ROOT_OUTPUTS = ["diagnostics"]
-INPUTS = ["joint_states", "tf", "tf_static"]
+INPUTS = ["joint_states"]
+ROOT_INPUTS = ["tf", "tf_static"]
 SERVICES = ["save_map", "clear_map", "describe_parameters", "get_parameter_types", "get_parameters",
             "list_parameters", "set_parameters", "set_parameters_atomically", "get_type_description"]
 
@@ -85,7 +86,7 @@ def topics(namespace, node, role):
     that may call its services (`readonly`), or a robot driver's that publishes the joint states and reads the
     outputs (`driver`)."""
     outputs = [f"rt/{joined(namespace, t)}" for t in OUTPUTS] + [f"rt/{t}" for t in ROOT_OUTPUTS]
-    inputs = [f"rt/{joined(namespace, t)}" for t in INPUTS]
+    inputs = [f"rt/{joined(namespace, t)}" for t in INPUTS] + [f"rt/{t}" for t in ROOT_INPUTS]
     requests = [f"rq/{joined(namespace, node)}/{s}Request" for s in SERVICES]
     replies = [f"rr/{joined(namespace, node)}/{s}Reply" for s in SERVICES]
     # Every ROS 2 participant publishes and reads its nodes' entities on `ros_discovery_info`; every node
