@@ -13,7 +13,6 @@ client's round trip (publish -> answer received, one process's monotonic clock) 
 field (joint state received -> distances published), medians over the rounds of each round's p50 and p99."""
 import argparse
 import json
-import math
 import os
 import pathlib
 import statistics
@@ -27,14 +26,9 @@ REPO = HERE.parent
 sys.path.insert(0, str(REPO / "tests" / "python"))
 
 import ros_wire as w  # noqa: E402
+from node_latency import percentile  # noqa: E402
 
 POSITIONS = {"joint_1": 0.1, "joint_2": 0.05, "joint_3": 0.6, "joint_4": 0.2, "joint_5": 0.8, "joint_6": 0.0}
-
-
-def percentile(values, p):
-    """The nearest-rank `p` quantile."""
-    ordered = sorted(values)
-    return ordered[min(max(math.ceil(p * len(ordered)), 1), len(ordered)) - 1]
 
 
 def run_round(args, keystore, secured, out):
@@ -48,8 +42,8 @@ def run_round(args, keystore, secured, out):
                                 stdout=log, stderr=subprocess.STDOUT, env=env)
         try:
             report = out / f"client-{mode}.json"
-            joints = [a for j, p in POSITIONS.items() for a in ("--joint", f"{j}={p}")]
-            subprocess.run([args.odt_dev, "secure-client", "--enclave", "/driver", *joints,
+            joints = ",".join(f"{j}={p}" for j, p in POSITIONS.items())
+            subprocess.run([args.odt_dev, "secure-client", "--enclave", "/driver", "--joints", joints,
                             "--answers", str(args.answers), "--rate", str(args.rate),
                             "--timeout", str(args.answers / args.rate * 3 + 30), "--json", str(report)],
                            env=env, check=True)

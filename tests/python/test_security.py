@@ -139,8 +139,9 @@ def secure_client(odt_dev_bin, tmp_path, name, keystore, enclave, *args):
     """`odt-dev secure-client` in `enclave` of `keystore`, started; returns (process, its report's path)."""
     report = tmp_path / f"{name}.json"
     env = {**ENFORCE, "ROS_SECURITY_KEYSTORE": str(keystore)}
-    joints = [a for j, p in POSITIONS.items() for a in ("--joint", f"{j}={p}")]
-    proc = LoggedProcess([odt_dev_bin, "secure-client", "--enclave", enclave, *joints, *args, "--json", str(report)],
+    joints = ",".join(f"{j}={p}" for j, p in POSITIONS.items())
+    proc = LoggedProcess([odt_dev_bin, "secure-client", "--enclave", enclave, "--joints", joints, *args, "--json",
+                          str(report)],
                          tmp_path / f"{name}.log", env)
     return proc, report
 

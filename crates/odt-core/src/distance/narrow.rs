@@ -347,8 +347,6 @@ impl NarrowCylinder {
         )
     }
 
-    /// The center, world frame, and the radius of the smallest ball about it that holds the
-    /// solid.
     /// A lower bound of the distance to another cylinder: their axes' distance less both radii
     /// (each cylinder lies in the capsule about its axis); with the axes' closest points.
     pub fn capsule_gap(&self, other: &NarrowCylinder) -> (f64, Point3<f64>, Point3<f64>) {

@@ -11,12 +11,13 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 use futures::{FutureExt, StreamExt};
 use ros2_client::{ServiceMapping, ServiceTypeName};
 use serde_json::json;
 
+use odt::cli::args::parse_joints;
 use odt::ros::dds::{self, DdsSettings};
 use odt::ros::msg::{DistanceArray, Header, JointState, SaveMapRequest, SaveMapResponse, Time};
 use odt::ros::names::{NodeNames, RosArgs};
@@ -31,9 +32,9 @@ pub struct SecureClientArgs {
     /// (`ROS_SECURITY_ENCLAVE_OVERRIDE` wins).
     #[arg(long, value_name = "NAME")]
     enclave: Option<String>,
-    /// A joint and its position, `NAME=RAD` (repeatable): the joint states published.
-    #[arg(long = "joint", value_name = "NAME=RAD")]
-    joints: Vec<String>,
+    /// The joints and their positions, `NAME=RAD,...`: the joint states published.
+    #[arg(long, value_name = "NAME=RAD,...", default_value = "")]
+    joints: String,
     /// Answers to wait for: joint states are published at `--rate` until this many were
     /// answered or `--timeout` is over (0: publish none).
     #[arg(long, default_value_t = 0)]
@@ -58,19 +59,7 @@ pub fn run(args: &SecureClientArgs) -> Result<()> {
     if !(args.rate > 0.0 && args.rate.is_finite()) {
         bail!("--rate {}: give joint states per second above 0", args.rate);
     }
-    let joints = args
-        .joints
-        .iter()
-        .map(|j| {
-            let (name, position) = j
-                .split_once('=')
-                .with_context(|| format!("--joint {j}: give NAME=RAD"))?;
-            let position: f64 = position
-                .parse()
-                .with_context(|| format!("--joint {j}: '{position}' is not a number"))?;
-            Ok((name.to_string(), position))
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let joints = parse_joints(&args.joints)?;
     let requested = security::from_environment(|v| std::env::var(v).ok(), args.enclave.as_deref())?;
     let dds_settings = DdsSettings::from_environment(|v| std::env::var(v).ok())?;
     let (context, security) = dds_settings.context(&requested)?;
