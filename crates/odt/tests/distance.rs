@@ -10,7 +10,7 @@ use std::ffi::OsStr;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use odt::distance::{CylinderDistance, DistanceQuery, Method, PlacedCylinder, Status};
-use odt::map::{Key, OccupancyMap, OccupancyParams, Voxel};
+use odt::map::{Aabb, Key, MapNode, OccupancyMap, OccupancyParams, SearchRegion, Voxel};
 
 /// The reference's certificate: its bounds on a pair's distance are this close.
 const REFERENCE_GAP: f64 = 1e-12;
@@ -489,9 +489,9 @@ fn caps_parallel_to_a_wide_floor() {
     check_all("caps over a floor", &map, &cylinders, 0.5);
     // The voxels under a cap tie with the nearest one found: the search runs the narrow phase
     // on a few of them, not on every one of the hundreds, and it opens few nodes, since it
-    // bounds each by its occupied children rather than its cube (which reaches up towards the
-    // cap: 61-480 nodes so, 28-150 with the children's boxes). Each cylinder alone, to count
-    // its own.
+    // bounds each by what it holds two levels down rather than by its cube (which reaches up
+    // towards the cap: 61-480 nodes so, 28-150 with the children's cubes, 19-54 two levels
+    // down). Each cylinder alone, to count its own.
     let search = DistanceQuery {
         margin: 0.5,
         method: Method::Search,
@@ -500,13 +500,89 @@ fn caps_parallel_to_a_wide_floor() {
         let report = search.run(&map, &[Some(cylinder.clone())]);
         let under = std::f64::consts::PI * cylinder.radius.powi(2) / (0.02 * 0.02);
         assert!(
-            report.voxels_in_region <= 6 && report.nodes_opened <= 160,
+            report.voxels_in_region <= 6 && report.nodes_opened <= 80,
             "cylinder {i}: {} narrow-phase pairs and {} nodes opened, about {under:.0} voxels \
              under the cap",
             report.voxels_in_region,
             report.nodes_opened
         );
     }
+}
+
+/// How far a leaf's cube may stand out of a box above it, m: a voxel's cube is computed from its
+/// center and edge, the search's boxes from the cells' borders, so they may disagree in the last
+/// units of their coordinates (some 1e-17 m here), far below what the search's certificate
+/// allows (1e-9 m).
+const BOX_ROUNDING: f64 = 1e-12;
+
+/// Walks the tree below `node` as a search may, every node read, and collects the occupied
+/// leaves it meets; each leaf's cube must lie in the box of every node above it, as it was
+/// offered and as it was read.
+fn walk_below(
+    map: &OccupancyMap,
+    region: &SearchRegion,
+    node: MapNode,
+    boxes: &mut Vec<Aabb>,
+    met: &mut Vec<Key>,
+) {
+    boxes.push(node.occupied);
+    if let Some(read) = map.read_children(&node, region) {
+        if read.is_leaf {
+            let voxel = map.voxel(&read);
+            let cube = Aabb::cube(voxel.center, voxel.size);
+            for b in boxes.iter() {
+                assert!(
+                    (0..3).all(|a| b.min[a] - BOX_ROUNDING <= cube.min[a]
+                        && cube.max[a] <= b.max[a] + BOX_ROUNDING),
+                    "the leaf {cube:?} lies outside the box {b:?} of a node above it"
+                );
+            }
+            met.push(voxel.min_key);
+        } else {
+            boxes.push(read.occupied);
+            map.occupied_children(&read, |child| walk_below(map, region, child, boxes, met));
+            boxes.pop();
+        }
+    }
+    boxes.pop();
+}
+
+#[test]
+fn the_search_meets_every_occupied_leaf_of_its_region_inside_the_boxes_above_it() {
+    let mut random = Random(23);
+    let mut walks = 0;
+    for resolution in [0.02, 0.1] {
+        let map = random_map(&mut random, resolution);
+        let extent = 45.0 * resolution;
+        for _ in 0..40 {
+            // Boxes cutting through the scattered cells, the slab and the blocks, as a
+            // cylinder's reach does.
+            let mut corner = || {
+                Point3::new(
+                    random.range(-extent, extent),
+                    random.range(-extent, extent),
+                    random.range(-extent, extent),
+                )
+            };
+            let (a, b) = (corner(), corner());
+            let reach = Aabb {
+                min: a.inf(&b),
+                max: a.sup(&b),
+            };
+            let mut expected = Vec::new();
+            map.for_each_occupied(Some(&reach), |v| expected.push(v.min_key));
+            let mut met = Vec::new();
+            let region = map.search_region(&reach).expect("inside the tree");
+            if let Some(start) = map.occupied_start(&region) {
+                walk_below(&map, &region, start, &mut Vec::new(), &mut met);
+            }
+            expected.sort_by_key(|k| k.0);
+            met.sort_by_key(|k| k.0);
+            assert_eq!(met, expected, "at {resolution} m in {reach:?}");
+            walks += usize::from(!expected.is_empty());
+        }
+    }
+    assert!(walks > 40, "only {walks} boxes held occupied leaves");
 }
 
 /// A map with one voxel: the cube [0, 0.1]^3.
@@ -963,7 +1039,7 @@ fn bench_reports_both_methods_on_a_scenario() {
     assert_eq!(reported.len(), 2);
     for ((name, cylinders), entry) in configs.iter().zip(reported) {
         assert_eq!(entry["name"], *name);
-        for key in ["t_search_ms", "t_bounding_box_ms"] {
+        for key in ["t_search_ms", "t_search_warm_ms", "t_bounding_box_ms"] {
             assert!(entry[key].as_f64().is_some_and(|t| t > 0.0), "{key}");
         }
         assert!(entry["voxels_in_box"].as_u64().is_some());

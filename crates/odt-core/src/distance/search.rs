@@ -29,7 +29,9 @@ const TIE: f64 = 1e-12;
 struct Pending {
     lower: f64,
     index: u32,
-    is_leaf: bool,
+    /// Among equal bounds the higher comes first: leaves, then the deeper nodes, so that a
+    /// pair is found soon where many nodes tie (a cap over a floor).
+    rank: u8,
 }
 
 impl PartialEq for Pending {
@@ -53,7 +55,7 @@ impl Ord for Pending {
         other
             .lower
             .total_cmp(&self.lower)
-            .then(self.is_leaf.cmp(&other.is_leaf))
+            .then(self.rank.cmp(&other.rank))
     }
 }
 
@@ -61,8 +63,8 @@ impl Ord for Pending {
 #[derive(Clone, Copy)]
 struct Waiting {
     node: MapNode,
-    /// The node's own bound has been computed (its `Pending::lower` is not only its parent's
-    /// cheap bound).
+    /// The node's children are read and its own bound computed on the box they give (its
+    /// `Pending::lower` is not only a bound on its cube within its parent's box).
     refined: bool,
     /// The direction the node's own bound was found along: a cheap first bound for its
     /// children.
@@ -89,22 +91,29 @@ impl Frontier {
     }
 
     fn push(&mut self, lower: f64, waiting: Waiting) {
-        let is_leaf = waiting.node.is_leaf;
         self.heap.push(Pending {
             lower,
             index: self.nodes.len() as u32,
-            is_leaf,
+            rank: rank(&waiting.node),
         });
         self.nodes.push(waiting);
     }
 
     fn push_again(&mut self, lower: f64, index: u32) {
-        let is_leaf = self.nodes[index as usize].node.is_leaf;
         self.heap.push(Pending {
             lower,
             index,
-            is_leaf,
+            rank: rank(&self.nodes[index as usize].node),
         });
+    }
+}
+
+/// `Pending::rank`.
+fn rank(node: &MapNode) -> u8 {
+    if node.is_leaf {
+        u8::MAX
+    } else {
+        node.depth()
     }
 }
 
@@ -194,23 +203,34 @@ fn nearest_one(
         if !cut.admits(lower) {
             continue;
         }
-        // A node is bounded by its parent's direction when pushed; its own (dearer) bound is
-        // computed only when it comes first, and it waits again if that bound puts it behind.
-        let separation = if refined {
-            separation
+        // A node is bounded when pushed on its cube within its parent's box, by its parent's
+        // direction; its children are read and its own (dearer) bound computed only when it
+        // comes first, and it waits again if that bound puts it behind.
+        let (node, separation) = if refined {
+            (node, separation)
         } else {
+            let Some(node) = map.read_children(&node, &region) else {
+                continue;
+            };
+            let lower = match &best_separation {
+                Some(s) => lower.max(s.lower_bound(&node.occupied)),
+                None => lower,
+            };
             let (own, separation) = cylinder.lower_bound(&node.occupied);
             let lower = lower.max(own);
             if !cut.admits(lower) {
                 continue;
             }
-            frontier.nodes[index as usize].refined = true;
-            frontier.nodes[index as usize].separation = separation;
+            frontier.nodes[index as usize] = Waiting {
+                node,
+                refined: true,
+                separation,
+            };
             if frontier.heap.peek().is_some_and(|next| next.lower < lower) {
                 frontier.push_again(lower, index);
                 continue;
             }
-            separation
+            (node, separation)
         };
         if node.is_leaf {
             let voxel = map.voxel(&node);
@@ -230,28 +250,27 @@ fn nearest_one(
             continue;
         }
         work.opened += 1;
-        map.occupied_children(&node, &region, |child| {
+        map.occupied_children(&node, |child| {
             // Without a direction to bound it by (near the start, where the node held the
-            // cylinder), a child's own bound is computed at once: it would come first anyway.
-            let (lower, refined, separation) = if separation.is_none() && best_separation.is_none()
-            {
-                let (lower, separation) = cylinder.lower_bound(&child.occupied);
-                (lower, true, separation)
+            // cylinder), a child's own bound on its box gives one; it is read, as every child,
+            // only when it comes first (reading each child near the start, where a large margin
+            // keeps many, costs more than it saves).
+            let lower = if separation.is_none() && best_separation.is_none() {
+                cylinder.lower_bound(&child.occupied).0
             } else {
-                let lower = [&separation, &best_separation]
+                [&separation, &best_separation]
                     .into_iter()
                     .flatten()
                     .map(|s| s.lower_bound(&child.occupied))
-                    .fold(0.0, f64::max);
-                (lower, false, None)
+                    .fold(0.0, f64::max)
             };
             if cut.admits(lower) {
                 frontier.push(
                     lower,
                     Waiting {
                         node: child,
-                        refined,
-                        separation,
+                        refined: false,
+                        separation: None,
                     },
                 );
             }

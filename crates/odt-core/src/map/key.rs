@@ -132,7 +132,12 @@ impl Grid {
 
     /// Lower bound of a full-depth cell along one axis.
     pub fn axis_lower(&self, key: u16) -> f64 {
-        (i64::from(key) - KEY_OFFSET) as f64 * self.resolution
+        self.axis_border(u32::from(key))
+    }
+
+    /// The border below cell `index` along one axis (65536: the tree's far side), m.
+    pub(crate) fn axis_border(&self, index: u32) -> f64 {
+        (i64::from(index) - KEY_OFFSET) as f64 * self.resolution
     }
 
     /// Edge of a node at `depth` (0 = root), m.

@@ -99,6 +99,13 @@ impl Aabb {
         }
     }
 
+    /// The box both boxes hold; `None` when they do not meet (faces that touch do).
+    pub fn intersection(&self, other: &Aabb) -> Option<Aabb> {
+        let min = self.min.sup(&other.min);
+        let max = self.max.inf(&other.max);
+        (min.x <= max.x && min.y <= max.y && min.z <= max.z).then_some(Aabb { min, max })
+    }
+
     /// Whether `point` lies in the box, its faces included.
     pub fn contains(&self, point: &Point3<f64>) -> bool {
         (0..3).all(|a| self.min[a] <= point[a] && point[a] <= self.max[a])
@@ -150,13 +157,26 @@ pub struct MapNode {
     /// An occupied leaf: a voxel (`OccupancyMap::voxel`).
     pub is_leaf: bool,
     /// A box holding every occupied leaf below the node that lies in the search's region: a
-    /// leaf's cube, or the union of an inner node's occupied children's cubes in the region.
-    /// A search bounds a node by this box rather than by its cube: where the occupied cells
-    /// fill only part of a node (a floor slab one cell thick at the bottom of every node above
-    /// it), the cube reaches towards the robot and its bound is loose.
+    /// leaf's cube; an inner node's cube within its parent's box until its children are read
+    /// (`read_children`), then what it holds two levels down. A search bounds a node by this
+    /// box rather than by its cube: where the occupied cells fill only part of a node (a floor
+    /// slab one cell thick at the bottom of every node above it), the cube reaches towards the
+    /// robot and its bound is loose.
     pub occupied: Aabb,
-    /// An inner node's children that the search is offered.
-    children: Children,
+    /// An inner node's children that the search is offered; `None` until they are read.
+    children: Option<Children>,
+}
+
+impl MapNode {
+    /// The node's depth in the tree (0: the root).
+    pub fn depth(&self) -> u8 {
+        self.node.depth
+    }
+
+    /// An inner node whose children are not read yet: its box is its cube within its parent's.
+    fn is_unread(&self) -> bool {
+        !self.is_leaf && self.children.is_none()
+    }
 }
 
 /// The layer of [`OccupancyMap`]'s static cells that sensor rays never clear while protected.
@@ -524,56 +544,82 @@ impl OccupancyMap {
         self.search_node(root, is_leaf, region)
     }
 
-    /// Calls `visit` with each child of `node` within `region` that is an occupied leaf or may
-    /// hold one.
-    pub fn occupied_children(
-        &self,
-        node: &MapNode,
-        region: &SearchRegion,
-        mut visit: impl FnMut(MapNode),
-    ) {
-        let children = &node.children;
+    /// Calls `visit` with each child of `node` (read: `read_children`) within the region it
+    /// was read in that is an occupied leaf or may hold one, its box its cube within the
+    /// node's. Inner children come unread: a search reads only those it takes up, most of the
+    /// others being left behind by the bound that box already gives.
+    pub fn occupied_children(&self, node: &MapNode, mut visit: impl FnMut(MapNode)) {
+        let Some(children) = &node.children else {
+            return;
+        };
         for_each_bit(children.within, |i| {
-            let leaf = children.leaves & (1 << i) != 0;
-            if let Some(child) = self.search_node(children.node(&node.node, i), leaf, region) {
-                visit(child);
+            let child = children.node(&node.node, i);
+            // What the child holds lies in its cube and in its parent's box.
+            if let Some(occupied) = self
+                .cube(child.min_key, child.depth)
+                .intersection(&node.occupied)
+            {
+                visit(MapNode {
+                    node: child,
+                    is_leaf: children.leaves & (1 << i) != 0,
+                    occupied,
+                    children: None,
+                });
             }
         });
     }
 
-    /// The node as a search meets it, with the box of its occupied content. An inner node with
-    /// a single child offered is passed over for that child (a node holding the region's edge
-    /// or the tree's center is often one of a chain of such). `None` for an inner node none of
-    /// whose children is offered: it holds nothing to find.
+    /// The node with its children read and its box shrunk to what it holds in `region`, two
+    /// levels down: the cubes of its leaf children and of its inner children's children. An
+    /// inner node with a single child offered is passed over for that child (a node holding the
+    /// region's edge or the tree's center is often one of a chain of such). `None` for an inner
+    /// node below which nothing is offered: it holds nothing to find. A leaf, or a node read
+    /// already, comes back as it is.
+    pub fn read_children(&self, node: &MapNode, region: &SearchRegion) -> Option<MapNode> {
+        if !node.is_unread() {
+            return Some(*node);
+        }
+        let mut read = self.search_node(node.node, false, region)?;
+        read.occupied = read.occupied.intersection(&node.occupied)?;
+        Some(read)
+    }
+
+    /// `read_children` of a node met by a search.
     fn search_node(
         &self,
         mut node: NodeRef,
         mut is_leaf: bool,
         region: &SearchRegion,
     ) -> Option<MapNode> {
+        let is_occupied = |v| self.model.is_occupied(v);
         let (occupied, children) = loop {
             if is_leaf {
-                break (self.cube(node.min_key, node.depth), Children::default());
+                break (self.cube(node.min_key, node.depth), None);
             }
-            let children =
-                self.tree
-                    .children_within(&node, |v| self.model.is_occupied(v), &region.0);
-            match children.within.count_ones() {
-                0 => return None,
-                1 => {
-                    let i = children.within.trailing_zeros();
-                    (node, is_leaf) = (children.node(&node, i), children.leaves != 0);
-                }
-                _ => {
-                    // The union of the children's cubes, from their own centers and half edge.
-                    let (lo, hi) = children.key_range(&node);
-                    let occupied = Aabb {
-                        min: self.cube(lo, node.depth + 1).min,
-                        max: self.cube(hi, node.depth + 1).max,
-                    };
-                    break (occupied, children);
-                }
+            let children = self.tree.children_within(&node, is_occupied, &region.0);
+            if children.within.count_ones() == 1 {
+                let i = children.within.trailing_zeros();
+                (node, is_leaf) = (children.node(&node, i), children.leaves != 0);
+                continue;
             }
+            // Two levels down: a box of children's cubes stands a child's edge above a slab
+            // one cell thick, and every node over it would be opened for that.
+            let mut occupied: Option<Aabb> = None;
+            for_each_bit(children.within, |i| {
+                let child = children.node(&node, i);
+                let part = if children.leaves & (1 << i) != 0 {
+                    self.cube(child.min_key, child.depth)
+                } else {
+                    let below = self.tree.children_within(&child, is_occupied, &region.0);
+                    if below.within == 0 {
+                        return;
+                    }
+                    let (lo, hi) = below.key_range(&child);
+                    self.nodes_box(lo, hi, child.depth + 1)
+                };
+                Aabb::include(&mut occupied, part);
+            });
+            break (occupied?, Some(children));
         };
         Some(MapNode {
             node,
@@ -583,13 +629,25 @@ impl OccupancyMap {
         })
     }
 
-    /// The cube of the node at `depth` whose lowest cell is `min_key`, world frame, as its
-    /// voxel's `bounds` (and the narrow phase) see it.
+    /// The box of the nodes at `depth` whose lowest cells run from `lo` to `hi`, world frame:
+    /// the cells' borders, one product each. (A voxel's cube, from its center and edge, may
+    /// differ from it in the last unit of a coordinate.)
+    fn nodes_box(&self, lo: Key, hi: Key, depth: u8) -> Aabb {
+        let cells = 1u32 << (TREE_DEPTH - depth);
+        let border = |key: u16, offset: u32| self.grid.axis_border(u32::from(key) + offset);
+        Aabb {
+            min: Point3::new(border(lo.0[0], 0), border(lo.0[1], 0), border(lo.0[2], 0)),
+            max: Point3::new(
+                border(hi.0[0], cells),
+                border(hi.0[1], cells),
+                border(hi.0[2], cells),
+            ),
+        }
+    }
+
+    /// The cube of the node at `depth` whose lowest cell is `min_key`.
     fn cube(&self, min_key: Key, depth: u8) -> Aabb {
-        Aabb::cube(
-            self.grid.node_center(min_key, depth),
-            self.grid.node_size(depth),
-        )
+        self.nodes_box(min_key, min_key, depth)
     }
 
     /// The voxel of an occupied leaf met by a search.

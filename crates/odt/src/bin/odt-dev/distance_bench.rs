@@ -45,6 +45,9 @@ fn timed(
     (report, started.elapsed().as_secs_f64() * 1e3)
 }
 
+/// Searches of one configuration run back to back for its warm time.
+const WARM_QUERIES: usize = 200;
+
 /// Two results agree when their distances (+inf out of range) are within this, m.
 const AGREEMENT: f64 = 1e-9;
 
@@ -171,8 +174,8 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
         )?;
         writeln!(
             out,
-            "  {:<16} {:>8} {:>9} {:>14} {:>16} {:>8}",
-            "config", "in box", "reached", "search ms", "bounding_box ms", "ratio"
+            "  {:<16} {:>8} {:>9} {:>14} {:>14} {:>16} {:>8}",
+            "config", "in box", "reached", "search ms", "warm ms", "bounding_box ms", "ratio"
         )?;
         let mut configs = Vec::new();
         for scenario_config in &scenario.configs {
@@ -214,14 +217,22 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                     (report.voxels_in_region, report.nodes_opened, median(&times))
                 })
                 .collect();
-            let (ms, mb) = (median(&t_search), median(&t_box));
+            // The same configuration searched again and again with nothing in between, so that
+            // the caches hold what the search reads (as in a node answering joint states of a
+            // slow motion on one map), where `t_search_ms` has the paper's method run between
+            // two searches and evict them.
+            let warm: Vec<f64> = (0..WARM_QUERIES)
+                .map(|_| timed(&search, &map, &cylinders).1)
+                .collect();
+            let (ms, mb, mw) = (median(&t_search), median(&t_box), median(&warm));
             writeln!(
                 out,
-                "  {:<16} {:>8} {:>9} {:>14.4} {:>16.3} {:>7.0}x",
+                "  {:<16} {:>8} {:>9} {:>14.4} {:>14.4} {:>16.3} {:>7.0}x",
                 scenario_config.name,
                 b.voxels_in_region,
                 s.voxels_in_region,
                 ms,
+                mw,
                 mb,
                 mb / ms
             )?;
@@ -231,6 +242,7 @@ pub fn bench(config: &Config, request: &BenchRequest) -> Result<()> {
                 "voxels_reached": s.voxels_in_region,
                 "nodes_opened": s.nodes_opened,
                 "t_search_ms": ms,
+                "t_search_warm_ms": mw,
                 "t_bounding_box_ms": mb,
                 "t_search_p99_ms": percentile(&t_search, 0.99),
                 "t_bounding_box_p99_ms": percentile(&t_box, 0.99),
