@@ -511,7 +511,7 @@ fn caps_parallel_to_a_wide_floor() {
 
 /// How far a leaf's cube may stand out of a box above it, m: a voxel's cube is computed from its
 /// center and edge, the search's boxes from the cells' borders, so they may disagree in the last
-/// units of their coordinates (some 1e-17 m here), far below what the search's certificate
+/// unit of their coordinates (up to some 4e-15 m here), far below what the search's certificate
 /// allows (1e-9 m).
 const BOX_ROUNDING: f64 = 1e-12;
 

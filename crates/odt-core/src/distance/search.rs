@@ -1,8 +1,9 @@
 //! Nearest-first branch and bound over the octree. Each node has a cheap lower bound on its
-//! distance to the cylinder, from the box of its occupied children; nodes are taken in the order
-//! of that bound, and a node whose bound cannot beat the best distance so far (or the margin,
-//! before one is found) is never opened, so the narrow phase runs only on voxels that might win
-//! and the walk never leaves the region within the margin.
+//! distance to the cylinder, from a box of what it holds (its cube within its parent's box, then,
+//! once read, what it holds two levels down: `OccupancyMap::read_children`); nodes are taken in
+//! the order of that bound, and a node whose bound cannot beat the best distance so far (or the
+//! margin, before one is found) is never opened, so the narrow phase runs only on voxels that
+//! might win and the walk never leaves the region within the margin.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -51,7 +52,7 @@ impl PartialOrd for Pending {
 impl Ord for Pending {
     fn cmp(&self, other: &Self) -> Ordering {
         // BinaryHeap pops the largest: reversed, so the smallest bound comes first; among equal
-        // bounds, leaves before inner nodes (a leaf settles the bound sooner).
+        // bounds, the higher rank (`Pending::rank`: leaves, then deeper nodes).
         other
             .lower
             .total_cmp(&self.lower)

@@ -596,7 +596,7 @@ impl OccupancyMap {
             if is_leaf {
                 break (self.cube(node.min_key, node.depth), None);
             }
-            let children = self.tree.children_within(&node, is_occupied, &region.0);
+            let mut children = self.tree.children_within(&node, is_occupied, &region.0);
             if children.within.count_ones() == 1 {
                 let i = children.within.trailing_zeros();
                 (node, is_leaf) = (children.node(&node, i), children.leaves != 0);
@@ -605,6 +605,7 @@ impl OccupancyMap {
             // Two levels down: a box of children's cubes stands a child's edge above a slab
             // one cell thick, and every node over it would be opened for that.
             let mut occupied: Option<Aabb> = None;
+            let mut empty = 0u8;
             for_each_bit(children.within, |i| {
                 let child = children.node(&node, i);
                 let part = if children.leaves & (1 << i) != 0 {
@@ -612,6 +613,7 @@ impl OccupancyMap {
                 } else {
                     let below = self.tree.children_within(&child, is_occupied, &region.0);
                     if below.within == 0 {
+                        empty |= 1 << i;
                         return;
                     }
                     let (lo, hi) = below.key_range(&child);
@@ -619,6 +621,8 @@ impl OccupancyMap {
                 };
                 Aabb::include(&mut occupied, part);
             });
+            // An inner child with nothing offered below holds nothing to find either.
+            children.within &= !empty;
             break (occupied?, Some(children));
         };
         Some(MapNode {
