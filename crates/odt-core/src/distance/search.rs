@@ -197,10 +197,7 @@ fn nearest_one(
         } = frontier.nodes[index as usize];
         // The best pair may have been found after the node was pushed: its direction bounds the
         // node for a dot product.
-        let lower = match &best_separation {
-            Some(s) => lower.max(s.lower_bound(&node.occupied)),
-            None => lower,
-        };
+        let lower = raised(lower, [&best_separation], &node.occupied);
         if !cut.admits(lower) {
             continue;
         }
@@ -213,10 +210,7 @@ fn nearest_one(
             let Some(node) = map.read_children(&node, &region) else {
                 continue;
             };
-            let lower = match &best_separation {
-                Some(s) => lower.max(s.lower_bound(&node.occupied)),
-                None => lower,
-            };
+            let lower = raised(lower, [&best_separation], &node.occupied);
             let (own, separation) = cylinder.lower_bound(&node.occupied);
             let lower = lower.max(own);
             if !cut.admits(lower) {
@@ -259,11 +253,7 @@ fn nearest_one(
             let lower = if separation.is_none() && best_separation.is_none() {
                 cylinder.lower_bound(&child.occupied).0
             } else {
-                [&separation, &best_separation]
-                    .into_iter()
-                    .flatten()
-                    .map(|s| s.lower_bound(&child.occupied))
-                    .fold(0.0, f64::max)
+                raised(0.0, [&separation, &best_separation], &child.occupied)
             };
             if cut.admits(lower) {
                 frontier.push(
@@ -283,6 +273,15 @@ fn nearest_one(
         nearest.pair.distance = nearest.pair.distance.min(cut.tied);
         nearest
     })
+}
+
+/// `lower` raised to the bounds that `separations` (those known) give a box.
+fn raised<const N: usize>(lower: f64, separations: [&Option<Separation>; N], bounds: &Aabb) -> f64 {
+    separations
+        .into_iter()
+        .flatten()
+        .map(|s| s.lower_bound(bounds))
+        .fold(lower, f64::max)
 }
 
 /// What a node's bound must beat to be opened.
